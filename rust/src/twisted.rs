@@ -18,8 +18,10 @@
 //! separator solve, and two independent back sweeps: the two chains of
 //! dependent multiply-adds are interleaved in one loop, which halves the
 //! latency that bounds a banded triangular solve.  The product
-//! `M h_m + C h_c` (Newmark history) is fused into the forward sweeps, as in
-//! the one-sided kernel it replaces.
+//! `M h_m + C h_c` (Newmark history) is computed first, for all rows at once
+//! by diagonals: its rows are independent, so it runs in vector registers,
+//! where fused into the serial sweeps it was scalar and bound by its loads
+//! (3.6 -> 2.8 us per step for the thesis track with AVX2).
 //!
 //! With `FMA = true` the sweeps use fused multiply-adds (`f64::mul_add`); the
 //! caller compiles that variant only for CPUs that have them (see
@@ -137,9 +139,12 @@ impl Side {
 pub struct TwistedStep {
     n: usize,
     b: usize,
-    /// M and C, row i (physical order): entries (i, i - b .. i + b) at `i * (2 b + 1)`.
-    m_full: Vec<f64>,
-    c_full: Vec<f64>,
+    /// M and C by diagonals, for the row-parallel product: entry (i, i - b + m)
+    /// at `m * n + i` (zero outside the matrix).
+    m_diag: Vec<f64>,
+    c_diag: Vec<f64>,
+    /// `M h_m + C h_c` of the current step.
+    y: Vec<f64>,
     top: Side,
     bottom: Side,
     /// Separator rows and the Cholesky factor of its Schur complement (dense b x b, row-major).
@@ -225,11 +230,23 @@ impl TwistedStep {
                 ls[i * b + j] = s / d;
             }
         }
+        let w2 = 2 * b + 1;
+        let by_diagonal = |full: &[f64]| -> Vec<f64> {
+            let mut d = vec![0.0; w2 * n];
+            for i in 0..n {
+                for m in 0..w2 {
+                    d[m * n + i] = full[i * w2 + m];
+                }
+            }
+            d
+        };
+        let (m_diag, c_diag) = (by_diagonal(&m_full), by_diagonal(&c_full));
         Ok(TwistedStep {
             n,
             b,
-            m_full,
-            c_full,
+            m_diag,
+            c_diag,
+            y: vec![0.0; n],
             xt: vec![0.0; top.rows.len()],
             xb: vec![0.0; bottom.rows.len()],
             top,
@@ -294,18 +311,39 @@ impl TwistedStep {
         xs
     }
 
-    /// Row i of `M h_m + C h_c` (padded history vectors).
+    /// `y = M h_m + C h_c` for all rows (padded history vectors), eight rows
+    /// at a time by diagonals: independent rows, so the multiply-adds run in
+    /// vector registers (the sweeps that follow are serial chains).
     #[inline(always)]
-    fn product_row<const BW: usize, const FMA: bool>(m_full: &[f64], c_full: &[f64], hm: &[f64], hc: &[f64], i: usize) -> f64 {
-        let w2 = 2 * BW + 1;
-        let (mr, cr) = (&m_full[i * w2..i * w2 + w2], &c_full[i * w2..i * w2 + w2]);
-        let (hmw, hcw) = (&hm[i..i + w2], &hc[i..i + w2]);
-        // Independent partial sums (no long chain of dependent additions).
-        let mut acc = [0.0f64; 4];
-        for m in 0..w2 {
-            acc[m % 4] += fma::<FMA>(mr[m], hmw[m], cr[m] * hcw[m]);
+    fn product<const FMA: bool>(n: usize, b: usize, md: &[f64], cd: &[f64], hm: &[f64], hc: &[f64], y: &mut [f64]) {
+        const L: usize = 8;
+        let w2 = 2 * b + 1;
+        let (md, cd, y) = (&md[..w2 * n], &cd[..w2 * n], &mut y[..n]);
+        let (hm, hc) = (&hm[..n + 2 * b], &hc[..n + 2 * b]);
+        let full = n - n % L;
+        for i0 in (0..full).step_by(L) {
+            let mut sm = [0.0f64; L];
+            let mut sc = [0.0f64; L];
+            for m in 0..w2 {
+                let (Some(mr), Some(cr)) = (md[m * n + i0..].first_chunk::<L>(), cd[m * n + i0..].first_chunk::<L>()) else { continue };
+                let (Some(hmr), Some(hcr)) = (hm[i0 + m..].first_chunk::<L>(), hc[i0 + m..].first_chunk::<L>()) else { continue };
+                for l in 0..L {
+                    sm[l] = fma::<FMA>(mr[l], hmr[l], sm[l]);
+                    sc[l] = fma::<FMA>(cr[l], hcr[l], sc[l]);
+                }
+            }
+            for l in 0..L {
+                y[i0 + l] = sm[l] + sc[l];
+            }
         }
-        (acc[0] + acc[1]) + (acc[2] + acc[3])
+        for i in full..n {
+            let (mut sm, mut sc) = (0.0f64, 0.0f64);
+            for m in 0..w2 {
+                sm = fma::<FMA>(md[m * n + i], hm[i + m], sm);
+                sc = fma::<FMA>(cd[m * n + i], hc[i + m], sc);
+            }
+            y[i] = sm + sc;
+        }
     }
 
     /// Bandwidth 3 (a rail on rigid pads: w, theta per node), the chain
@@ -323,8 +361,8 @@ impl TwistedStep {
                 hc[i] = fma::<FMA>(k1, u[i], fma::<FMA>(k4, v[i], k5 * a[i]));
             }
         }
-        let (hm, hc) = (&self.hm[..], &self.hc[..]);
-        let (mf, cf) = (&self.m_full[..], &self.c_full[..]);
+        Self::product::<FMA>(n, BW, &self.m_diag, &self.c_diag, &self.hm, &self.hc, &mut self.y);
+        let y = &self.y[..n];
         let (top, bot) = (&self.top, &self.bottom);
         let (nt, nb) = (top.rows.len(), bot.rows.len());
         let (xt, xb) = (&mut self.xt[..nt], &mut self.xb[..nb]);
@@ -334,8 +372,8 @@ impl TwistedStep {
         let (mut a3, mut a2, mut a1) = (0.0f64, 0.0f64, 0.0f64);
         let (mut b3, mut b2, mut b1) = (0.0f64, 0.0f64, 0.0f64);
         for p in 0..nt {
-            let yt = Self::product_row::<BW, FMA>(mf, cf, hm, hc, p);
-            let yb = Self::product_row::<BW, FMA>(mf, cf, hm, hc, n - 1 - p);
+            let yt = y[p];
+            let yb = y[n - 1 - p];
             let (lt, lb) = (&tl[p * BW..p * BW + BW], &bl[p * BW..p * BW + BW]);
             let tt = fnma::<FMA>(lt[2], a1, fnma::<FMA>(lt[1], a2, fnma::<FMA>(lt[0], a3, yt * tr[p])));
             let tb = fma::<FMA>(lb[2], b1, fma::<FMA>(lb[1], b2, fma::<FMA>(lb[0], b3, yb * br[p])));
@@ -345,7 +383,7 @@ impl TwistedStep {
             xb[p] = tb;
         }
         for p in nt..nb {
-            let yb = Self::product_row::<BW, FMA>(mf, cf, hm, hc, n - 1 - p);
+            let yb = y[n - 1 - p];
             let lb = &bl[p * BW..p * BW + BW];
             let tb = fma::<FMA>(lb[2], b1, fma::<FMA>(lb[1], b2, fma::<FMA>(lb[0], b3, yb * br[p])));
             (b3, b2, b1) = (b2, b1, tb);
@@ -354,7 +392,7 @@ impl TwistedStep {
         // Separator (last three chain values of each side: a3 a2 a1, b3 b2 b1).
         let mut ys = [0.0f64; BW];
         for c in 0..BW {
-            ys[c] = Self::product_row::<BW, FMA>(mf, cf, hm, hc, self.sep[c]);
+            ys[c] = y[self.sep[c]];
         }
         let (xt_tail, xb_tail) = (&mut xt[nt - BW..], &mut xb[nb - BW..]);
         let xs = Self::separator::<BW, FMA>(ys, &top.e, &bot.e, &self.ls, [a3, a2, a1], [b3, b2, b1], xt_tail, xb_tail);
@@ -395,18 +433,18 @@ impl TwistedStep {
                 hc[i] = fma::<FMA>(k1, ui, fma::<FMA>(k4, vi, k5 * ai));
             }
         }
-        let (hm, hc) = (&self.hm[..], &self.hc[..]);
-        let (mf, cf) = (&self.m_full[..], &self.c_full[..]);
+        Self::product::<FMA>(n, BW, &self.m_diag, &self.c_diag, &self.hm, &self.hc, &mut self.y);
+        let y = &self.y[..n];
         let (top, bot) = (&self.top, &self.bottom);
         let (nt, nb) = (top.rows.len(), bot.rows.len());
         let (xt, xb) = (&mut self.xt[..nt], &mut self.xb[..nb]);
-        // Forward sweeps with the product fused, the two chains interleaved;
+        // Forward sweeps, the two chains interleaved;
         // win[q] = x_{p - BW + q} (newest last, kept in registers).
         let mut wt = [0.0f64; BW];
         let mut wb = [0.0f64; BW];
         for p in 0..nt {
-            let yt = Self::product_row::<BW, FMA>(mf, cf, hm, hc, p);
-            let yb = Self::product_row::<BW, FMA>(mf, cf, hm, hc, n - 1 - p);
+            let yt = y[p];
+            let yb = y[n - 1 - p];
             let (lt, lb) = (&top.lower[p * BW..p * BW + BW], &bot.lower[p * BW..p * BW + BW]);
             let mut tt = yt * top.rdiag[p];
             let mut tb = yb * bot.rdiag[p];
@@ -424,7 +462,7 @@ impl TwistedStep {
             xb[p] = tb;
         }
         for p in nt..nb {
-            let yb = Self::product_row::<BW, FMA>(mf, cf, hm, hc, n - 1 - p);
+            let yb = y[n - 1 - p];
             let lb = &bot.lower[p * BW..p * BW + BW];
             let mut tb = yb * bot.rdiag[p];
             for q in 0..BW {
@@ -439,7 +477,7 @@ impl TwistedStep {
         // Separator.
         let mut ys = [0.0f64; BW];
         for c in 0..BW {
-            ys[c] = Self::product_row::<BW, FMA>(mf, cf, hm, hc, self.sep[c]);
+            ys[c] = y[self.sep[c]];
         }
         let xs = Self::separator::<BW, FMA>(ys, &top.e, &bot.e, &self.ls, wt, wb, &mut xt[nt - BW..], &mut xb[nb - BW..]);
         for (c, &s) in self.sep.iter().enumerate() {
@@ -487,10 +525,8 @@ impl TwistedStep {
             self.hm[b + i] = k0 * u[i] + k2 * v[i] + k3 * a[i];
             self.hc[b + i] = k1 * u[i] + k4 * v[i] + k5 * a[i];
         }
-        let w2 = 2 * b + 1;
-        let row = |s: &Self, i: usize| -> f64 {
-            (0..w2).map(|m| s.m_full[i * w2 + m] * s.hm[i + m] + s.c_full[i * w2 + m] * s.hc[i + m]).sum()
-        };
+        Self::product::<FMA>(n, b, &self.m_diag, &self.c_diag, &self.hm, &self.hc, &mut self.y);
+        let row = |s: &Self, i: usize| -> f64 { s.y[i] };
         let (nt, nb) = (self.top.rows.len(), self.bottom.rows.len());
         for (side_is_top, len) in [(true, nt), (false, nb)] {
             for p in 0..len {
@@ -654,6 +690,15 @@ mod timing {
         }
     }
 
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn product_fma(ts: &mut TwistedStep, reps: usize) {
+        for _ in 0..reps {
+            TwistedStep::product::<true>(ts.n, 3, &ts.m_diag, &ts.c_diag, &ts.hm, &ts.hc, &mut ts.y);
+            std::hint::black_box(&ts.y);
+        }
+    }
+
     #[test]
     #[ignore]
     fn twisted_timing() {
@@ -675,5 +720,8 @@ mod timing {
         let t = std::time::Instant::now();
         unsafe { run_nofma_avx(&mut ts, k, &u, &u, &u, &mut out, reps) };
         eprintln!("avx2 no fma: {:.2} us", t.elapsed().as_secs_f64() * 1e6 / reps as f64);
+        let t = std::time::Instant::now();
+        unsafe { product_fma(&mut ts, reps) };
+        eprintln!("product alone (avx2+fma): {:.2} us", t.elapsed().as_secs_f64() * 1e6 / reps as f64);
     }
 }
