@@ -236,51 +236,66 @@ pub struct SimOptions {
     pub threads: usize,
 }
 
+/// Map every page of a fresh (untouched) buffer now, so that the stepping
+/// loop does not take a page fault per 4 KiB of records (the thesis pass-by
+/// records 130 MB: 32 000 faults, about 1 us per step).  On Linux >= 5.14 one
+/// `madvise(MADV_POPULATE_WRITE)` call maps them in the kernel; otherwise one
+/// write per page does it.
+fn prefault(buf: &mut [f64]) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let start = (buf.as_ptr() as usize).next_multiple_of(PAGE);
+        let end = (buf.as_ptr() as usize + std::mem::size_of_val(buf)) & !(PAGE - 1);
+        if end > start {
+            // SAFETY: whole pages inside `buf`'s own allocation; populating
+            // them for writing does not change their contents (zeros).
+            let rc = unsafe { libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_POPULATE_WRITE) };
+            if rc == 0 {
+                return;
+            }
+        }
+    }
+    // black_box keeps the store of a zero from being optimised away.
+    for x in buf.iter_mut().step_by(512) {
+        *x = std::hint::black_box(0.0);
+    }
+}
+
 /// Time histories of `n_channels` quantities stored channel-major
 /// (`[channel][record]`): each channel's history is contiguous, so the
 /// result reaches numpy as a `(n_channels, n_records)` array with no
-/// transpose or copy.  Records are first written row-wise into a small block
-/// and moved to their channels [`History::BLOCK`] at a time (one strided
-/// write per record and channel would touch a cache line per channel every
-/// step).  Room for the records is reserved up front ([`History::reserve`]);
-/// a record beyond it re-lays the buffer out with the capacity doubled
-/// (amortised, never per step).
+/// transpose or copy.  Records arrive as row-major blocks of all channels
+/// ([`Records::append_block`]; one strided write per record and channel would
+/// touch a cache line per channel every step).  Room for the records is
+/// reserved up front ([`History::reserve`]); a record beyond it re-lays the
+/// buffer out with the capacity doubled (amortised, never per step).
 #[derive(Clone, Debug, Default)]
 pub struct History {
     pub n_channels: usize,
     capacity: usize,
-    /// Records moved to the channels.
+    /// Records stored.
     pub len: usize,
     data: Vec<f64>,
-    /// Pending records, row-major `[record][channel]`.
-    block: Vec<f64>,
-    pending: usize,
 }
 
 impl History {
-    /// Records buffered before they are moved to the channels.
-    pub const BLOCK: usize = 32;
-
     pub fn new(n_channels: usize) -> Self {
-        History { n_channels, block: vec![0.0; n_channels * Self::BLOCK], ..Default::default() }
+        History { n_channels, ..Default::default() }
     }
 
-    /// Make room for at least `additional` more records.
-    pub fn reserve(&mut self, additional: usize) {
-        let needed = self.len + self.pending + additional;
+    /// Make room for at least `additional` more records; `touch`: map the
+    /// new memory now (see [`prefault`]) rather than on first write.
+    pub fn reserve(&mut self, additional: usize, touch: bool) {
+        let needed = self.len + additional;
         if needed <= self.capacity || self.n_channels == 0 {
             self.capacity = self.capacity.max(needed);
             return;
         }
         let capacity = needed.max(2 * self.capacity);
         let mut data = vec![0.0; self.n_channels * capacity];
-        // Touch every page now: the operating system maps zeroed memory
-        // lazily, and one page fault per page in the stepping loop costs more
-        // than a tight loop of them here (measured ~1 us per step for the
-        // thesis pass-by).  black_box keeps the store of a zero from being
-        // optimised away.
-        for x in data.iter_mut().step_by(512) {
-            *x = std::hint::black_box(0.0);
+        if touch {
+            prefault(&mut data);
         }
         for ch in 0..self.n_channels {
             data[ch * capacity..ch * capacity + self.len].copy_from_slice(&self.data[ch * self.capacity..ch * self.capacity + self.len]);
@@ -291,51 +306,30 @@ impl History {
 
     /// Records that fit without growing.
     pub fn capacity_left(&self) -> usize {
-        self.capacity - self.len - self.pending
+        self.capacity - self.len
     }
 
-    /// Write one record: `value(ch)` for every channel.
-    #[inline(always)]
-    pub fn push_with(&mut self, mut value: impl FnMut(usize) -> f64) {
+    /// Append `n_rows` records from row-major `rows` (row r, channel ch at
+    /// `r * width + first + ch`).
+    pub fn append_rows(&mut self, rows: &[f64], width: usize, first: usize, n_rows: usize) {
         let nc = self.n_channels;
-        let row = &mut self.block[self.pending * nc..(self.pending + 1) * nc];
-        for (ch, x) in row.iter_mut().enumerate() {
-            *x = value(ch);
-        }
-        self.pending += 1;
-        if self.pending == Self::BLOCK {
-            self.flush();
-        }
-    }
-
-    #[inline(always)]
-    pub fn push(&mut self, values: &[f64]) {
-        debug_assert_eq!(values.len(), self.n_channels);
-        self.push_with(|ch| values[ch]);
-    }
-
-    /// Move the pending records to their channels.
-    pub fn flush(&mut self) {
-        let (nc, np) = (self.n_channels, self.pending);
-        if np == 0 {
+        if nc == 0 || n_rows == 0 {
             return;
         }
-        if self.len + np > self.capacity {
-            self.reserve(self.capacity.max(16));
+        if self.len + n_rows > self.capacity {
+            self.reserve(self.capacity.max(n_rows).max(16), false);
         }
         let (cap, len) = (self.capacity, self.len);
         for ch in 0..nc {
-            let dst = &mut self.data[ch * cap + len..ch * cap + len + np];
+            let dst = &mut self.data[ch * cap + len..ch * cap + len + n_rows];
             for (r, d) in dst.iter_mut().enumerate() {
-                *d = self.block[r * nc + ch];
+                *d = rows[r * width + first + ch];
             }
         }
-        self.len += np;
-        self.pending = 0;
+        self.len += n_rows;
     }
 
-    /// History of one channel (the records moved so far: all of them after
-    /// [`Simulation::advance`]).
+    /// History of one channel.
     pub fn channel(&self, ch: usize) -> &[f64] {
         &self.data[ch * self.capacity..ch * self.capacity + self.len]
     }
@@ -343,7 +337,6 @@ impl History {
     /// Take the data as one contiguous `(n_channels, len)` buffer (row-major),
     /// leaving the history empty.
     pub fn take(&mut self) -> Vec<f64> {
-        self.flush();
         let (cap, len) = (self.capacity, self.len);
         let mut data = std::mem::take(&mut self.data);
         if cap != len {
@@ -358,7 +351,9 @@ impl History {
     }
 }
 
-/// Recorded time histories, one [`History`] per quantity.
+/// Recorded time histories, one [`History`] per quantity.  A record is one
+/// row of [`Records::width`] values: time, Newton iterations, then the
+/// channels of each history in the order of [`Records::histories_mut`].
 #[derive(Clone, Debug, Default)]
 pub struct Records {
     pub time: Vec<f64>,
@@ -375,7 +370,10 @@ pub struct Records {
 }
 
 impl Records {
-    /// Every multi-channel history.
+    /// Records staged row-wise before they are moved to the channels.
+    pub const BLOCK: usize = 32;
+
+    /// Every multi-channel history, in record-row order.
     fn histories_mut(&mut self) -> [&mut History; 8] {
         [
             &mut self.contact_force,
@@ -387,6 +385,35 @@ impl Records {
             &mut self.vehicle_acceleration,
             &mut self.vehicle_displacement,
         ]
+    }
+
+    /// Values per record row.
+    pub fn width(&mut self) -> usize {
+        2 + self.histories_mut().iter().map(|h| h.n_channels).sum::<usize>()
+    }
+
+    /// Make room for `n` more records (`touch`: map the memory now).
+    fn reserve(&mut self, n: usize, touch: bool) {
+        self.time.reserve(n);
+        self.newton_iterations.reserve(n);
+        for h in self.histories_mut() {
+            h.reserve(n, touch);
+        }
+    }
+
+    /// Move `n_rows` record rows (row-major, [`Records::width`] values each) to the histories.
+    pub fn append_block(&mut self, block: &[f64], n_rows: usize) {
+        let width = self.width();
+        for r in 0..n_rows {
+            self.time.push(block[r * width]);
+            self.newton_iterations.push(block[r * width + 1] as u32);
+        }
+        let mut first = 2;
+        for h in self.histories_mut() {
+            h.append_rows(block, width, first, n_rows);
+            first += h.n_channels;
+        }
+        self.n_records += n_rows;
     }
 }
 
@@ -846,32 +873,69 @@ impl Kinematics {
 /// Slots of the look-ahead ring (steps computed ahead of the stepping loop).
 const LOOK_AHEAD: usize = 8;
 
+/// Record blocks staged by the stepping loop for the look-ahead thread.
+const RECORD_BLOCKS: usize = 4;
+
 /// Ring of [`StepKinematics`] filled by the look-ahead thread: step k (0-based
 /// within one `advance` call) lives in slot k % LOOK_AHEAD; `produced` and
-/// `consumed` count the steps filled and used.
+/// `consumed` count the steps filled and used.  In the other direction, a ring
+/// of record blocks ([`Records::BLOCK`] rows each) filled by the stepping loop
+/// and moved to the histories by the look-ahead thread: block b in
+/// `record_blocks[b % RECORD_BLOCKS]`; `rows_filled` counts the rows
+/// published (a whole block at a time, and the partial last block when the
+/// loop ends), `blocks_drained` the blocks moved.
 struct LookAhead {
     slots: Vec<Mutex<StepKinematics>>,
     produced: AtomicUsize,
     consumed: AtomicUsize,
-    /// Set by the stepping loop when it stops (done or failed).
+    record_blocks: Vec<Mutex<Vec<f64>>>,
+    rows_filled: AtomicUsize,
+    blocks_drained: AtomicUsize,
+    /// Set by the stepping loop when it stops (done or failed); every block
+    /// filled by then is drained.
     stop: AtomicBool,
     /// Set by the producer if it ends before filling every step.
     failed: AtomicBool,
 }
 
 impl LookAhead {
-    fn new(kin: &Kinematics) -> Self {
+    fn new(kin: &Kinematics, block_len: usize) -> Self {
         LookAhead {
             slots: (0..LOOK_AHEAD).map(|_| Mutex::new(StepKinematics::new(kin))).collect(),
             produced: AtomicUsize::new(0),
             consumed: AtomicUsize::new(0),
+            record_blocks: (0..RECORD_BLOCKS).map(|_| Mutex::new(vec![0.0; block_len])).collect(),
+            rows_filled: AtomicUsize::new(0),
+            blocks_drained: AtomicUsize::new(0),
             stop: AtomicBool::new(false),
             failed: AtomicBool::new(false),
         }
     }
 
-    /// Fill steps `first .. first + n_steps` (absolute step numbers).
-    fn produce(&self, kin: &Kinematics, first: usize, n_steps: usize) {
+    /// Blocks published so far (the last one possibly partial).
+    fn blocks_filled(&self) -> usize {
+        self.rows_filled.load(Ordering::Acquire).div_ceil(Records::BLOCK)
+    }
+
+    /// Move the published record blocks to `records`; returns whether there were any.
+    fn drain(&self, records: &mut Records) -> bool {
+        let drained = self.blocks_drained.load(Ordering::Relaxed);
+        let rows_filled = self.rows_filled.load(Ordering::Acquire);
+        let filled = rows_filled.div_ceil(Records::BLOCK);
+        for b in drained..filled {
+            let rows = (rows_filled - b * Records::BLOCK).min(Records::BLOCK);
+            let block = self.record_blocks[b % RECORD_BLOCKS].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+            records.append_block(&block, rows);
+            drop(block);
+            self.blocks_drained.store(b + 1, Ordering::Release);
+        }
+        filled > drained
+    }
+
+    /// Fill steps `first .. first + n_steps` (absolute step numbers), moving
+    /// record blocks to `records` while waiting; when the stepping loop stops,
+    /// move the rest.
+    fn produce(&self, kin: &Kinematics, first: usize, n_steps: usize, records: &mut Records) {
         struct FailFlag<'a>(&'a AtomicBool);
         impl Drop for FailFlag<'_> {
             fn drop(&mut self) {
@@ -881,17 +945,25 @@ impl LookAhead {
             }
         }
         let _guard = FailFlag(&self.failed);
-        for k in 0..n_steps {
-            wait_until(|| k < self.consumed.load(Ordering::Acquire) + LOOK_AHEAD || self.stop.load(Ordering::Acquire));
-            if self.stop.load(Ordering::Acquire) {
-                return;
+        let mut k = 0;
+        while !self.stop.load(Ordering::Acquire) {
+            let drained = self.drain(records);
+            if k < n_steps && k < self.consumed.load(Ordering::Acquire) + LOOK_AHEAD {
+                {
+                    let mut slot = self.slots[k % LOOK_AHEAD].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+                    kin.compute(first + k, &mut slot);
+                }
+                k += 1;
+                self.produced.store(k, Ordering::Release);
+            } else if !drained {
+                wait_until(|| {
+                    self.stop.load(Ordering::Acquire)
+                        || self.blocks_filled() > self.blocks_drained.load(Ordering::Relaxed)
+                        || (k < n_steps && k < self.consumed.load(Ordering::Acquire) + LOOK_AHEAD)
+                });
             }
-            {
-                let mut slot = self.slots[k % LOOK_AHEAD].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-                kin.compute(first + k, &mut slot);
-            }
-            self.produced.store(k + 1, Ordering::Release);
         }
+        self.drain(records);
     }
 }
 
@@ -958,6 +1030,10 @@ pub struct Simulation {
     vh_c: DVector<f64>,
     z_free: DVector<f64>,
     pub records: Records,
+    /// Record rows not yet moved to `records` (`Records::BLOCK` rows of
+    /// `Records::width` values; `staged` of them filled).
+    staging: Vec<f64>,
+    staged: usize,
 }
 
 fn newmark_constants(dt: f64, beta: f64, gamma: f64) -> [f64; 6] {
@@ -1284,6 +1360,8 @@ impl Simulation {
             vh_c: DVector::zeros(n_v),
             z_free: DVector::zeros(n_v),
             records: Records::default(),
+            staging: Vec::new(),
+            staged: 0,
             track,
             vehicle,
             options,
@@ -1300,6 +1378,7 @@ impl Simulation {
             vehicle_displacement: History::new(n_v),
             ..Records::default()
         };
+        sim.staging = vec![0.0; Records::BLOCK * sim.records.width()];
         sim.record();
         sim.flush_records();
         Ok(sim)
@@ -1320,43 +1399,71 @@ impl Simulation {
     /// Reserve room for `n` more records (no reallocation, and no copy of the
     /// long histories, while stepping).
     pub fn reserve_records(&mut self, n: usize) {
-        let r = &mut self.records;
-        r.time.reserve(n);
-        r.newton_iterations.reserve(n);
-        for h in r.histories_mut() {
-            h.reserve(n);
+        // With the look-ahead thread the histories are written (and their
+        // pages first touched) on that thread; on one thread, map them now
+        // rather than in the stepping loop.
+        let touch = self.threads() < 2;
+        self.records.reserve(n, touch);
+    }
+
+    /// Threads the stepping loop uses (see [`SimOptions::threads`]).
+    fn threads(&self) -> usize {
+        match self.options.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()).min(2),
+            t => t,
         }
     }
 
+    /// Move the staged record rows to the histories.
     fn flush_records(&mut self) {
         let r = &mut self.records;
-        for h in r.histories_mut() {
-            h.flush();
+        r.append_block(&self.staging, self.staged);
+        self.staged = 0;
+    }
+
+    /// Record the state at the current step into the staging block (moved to
+    /// the histories every [`Records::BLOCK`] records).
+    #[inline(always)]
+    fn record(&mut self) {
+        let width = self.staging.len() / Records::BLOCK;
+        let mut row = std::mem::take(&mut self.staging);
+        self.record_row(&mut row[self.staged * width..(self.staged + 1) * width]);
+        self.staging = row;
+        self.staged += 1;
+        if self.staged == Records::BLOCK {
+            self.flush_records();
         }
     }
 
+    /// One record row (layout of [`Records`]) of the current state.
     #[inline(always)]
-    fn record(&mut self) {
-        let r = &mut self.records;
+    fn record_row(&self, row: &mut [f64]) {
         let n_w = self.vehicle.n_wheels();
-        r.time.push(self.step as f64 * self.options.dt);
-        r.contact_force.push(&self.lambda[..n_w]);
-        r.bump_stop_force.push(&self.lambda[n_w..]);
-        r.penetration.push(&self.delta);
         let (u, v) = (&self.u, &self.v);
-        let support = &self.support;
-        r.sleeper_force.push_with(|s| {
-            let (d, b, k, c) = support[s];
+        let (head, rest) = row.split_at_mut(2);
+        head[0] = self.step as f64 * self.options.dt;
+        head[1] = self.last_iterations as f64;
+        let mut rest = rest.iter_mut();
+        let mut put = |x: f64| {
+            if let Some(slot) = rest.next() {
+                *slot = x;
+            }
+        };
+        self.lambda[..n_w].iter().for_each(|&x| put(x));
+        self.delta.iter().for_each(|&x| put(x));
+        self.lambda[n_w..self.n_lambda].iter().for_each(|&x| put(x));
+        for &(d, b, k, c) in &self.support {
             let (ub, vb) = if b == usize::MAX { (0.0, 0.0) } else { (u[b], v[b]) };
-            k * (u[d] - ub) + c * (v[d] - vb)
-        });
-        let rail_out = &self.rail_out;
-        r.rail_displacement.push_with(|p| rail_out[p].iter().map(|&(d, nv)| nv * u[d]).sum());
-        r.rail_velocity.push_with(|p| rail_out[p].iter().map(|&(d, nv)| nv * v[d]).sum());
-        r.vehicle_acceleration.push(self.zdd.as_slice());
-        r.vehicle_displacement.push(self.z.as_slice());
-        r.newton_iterations.push(self.last_iterations);
-        r.n_records += 1;
+            put(k * (u[d] - ub) + c * (v[d] - vb));
+        }
+        for p in &self.rail_out {
+            put(p.iter().map(|&(d, nv)| nv * u[d]).sum());
+        }
+        for p in &self.rail_out {
+            put(p.iter().map(|&(d, nv)| nv * v[d]).sum());
+        }
+        self.zdd.iter().for_each(|&x| put(x));
+        self.z.iter().for_each(|&x| put(x));
     }
 
     /// Advance `n_steps` time steps.  The stepping loop is compiled twice:
@@ -1385,7 +1492,7 @@ impl Simulation {
         if room < records_ahead {
             self.reserve_records(records_ahead);
         }
-        let result = if self.options.threads >= 2 && n_steps >= 4 * LOOK_AHEAD {
+        let result = if self.threads() >= 2 && n_steps >= 4 * LOOK_AHEAD {
             self.advance_look_ahead::<FMA>(n_steps)
         } else {
             let mut sk = std::mem::take(&mut self.serial_step);
@@ -1410,19 +1517,29 @@ impl Simulation {
     /// The stepping loop with the time-only work ([`Kinematics::compute`])
     /// done ahead, by a second thread, into a ring of [`LOOK_AHEAD`] slots:
     /// that thread runs up to the ring's length ahead of this one, which only
-    /// waits if it catches up.  Same arithmetic as the single-threaded loop
-    /// (bit-identical results).
+    /// waits if it catches up.  The same thread moves the record rows, staged
+    /// here in a ring of [`RECORD_BLOCKS`] blocks, to the channel-major
+    /// histories (and so takes their page faults).  Same arithmetic as the
+    /// single-threaded loop (bit-identical results).
     #[inline(always)]
     fn advance_look_ahead<const FMA: bool>(&mut self, n_steps: usize) -> Result<()> {
-        let ring = Arc::new(LookAhead::new(&self.kin));
+        self.flush_records();
+        let ring = Arc::new(LookAhead::new(&self.kin, self.staging.len()));
         let producer = {
             let (kin, ring) = (Arc::clone(&self.kin), Arc::clone(&ring));
+            let mut records = std::mem::take(&mut self.records);
             let first = self.step + 1;
             std::thread::Builder::new()
                 .name("railvib-kinematics".into())
-                .spawn(move || ring.produce(&kin, first, n_steps))
+                .spawn(move || {
+                    ring.produce(&kin, first, n_steps, &mut records);
+                    records
+                })
                 .map_err(|e| RailvibError::NoConvergence(format!("could not start the look-ahead thread: {e}")))?
         };
+        let width = self.staging.len() / Records::BLOCK;
+        let mut block_index = 0usize;
+        let mut block = None;
         let mut result = Ok(());
         for k in 0..n_steps {
             wait_until(|| k < ring.produced.load(Ordering::Acquire) || ring.failed.load(Ordering::Acquire));
@@ -1439,12 +1556,37 @@ impl Simulation {
                 break;
             }
             if self.step % self.options.output_every == 0 {
-                self.record();
+                let rows = block.get_or_insert_with(|| {
+                    wait_until(|| {
+                        block_index < ring.blocks_drained.load(Ordering::Acquire) + RECORD_BLOCKS
+                            || ring.failed.load(Ordering::Acquire)
+                    });
+                    ring.record_blocks[block_index % RECORD_BLOCKS].lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+                });
+                self.record_row(&mut rows[self.staged * width..(self.staged + 1) * width]);
+                self.staged += 1;
+                if self.staged == Records::BLOCK {
+                    block = None;
+                    self.staged = 0;
+                    block_index += 1;
+                    ring.rows_filled.store(block_index * Records::BLOCK, Ordering::Release);
+                }
             }
         }
+        // The last, partly filled block.
+        drop(block);
+        if self.staged > 0 {
+            ring.rows_filled.store(block_index * Records::BLOCK + self.staged, Ordering::Release);
+            self.staged = 0;
+        }
         ring.stop.store(true, Ordering::Release);
-        if producer.join().is_err() && result.is_ok() {
-            result = Err(RailvibError::NoConvergence("the look-ahead thread panicked".into()));
+        match producer.join() {
+            Ok(records) => self.records = records,
+            Err(_) => {
+                if result.is_ok() {
+                    result = Err(RailvibError::NoConvergence("the look-ahead thread panicked".into()));
+                }
+            }
         }
         result
     }

@@ -179,7 +179,7 @@ impl TimeDomainSimulation {
         let r = &mut s.records;
         let n = r.n_records;
         let d = PyDict::new(py);
-        let mut put2 = |key: &str, h: &mut History| -> PyResult<()> {
+        let put2 = |key: &str, h: &mut History| -> PyResult<()> {
             let rows = h.n_channels;
             let arr = PyArray1::from_vec(py, h.take()).reshape([rows, n])?;
             d.set_item(key, arr)
