@@ -4,14 +4,17 @@ Inputs are synthetic (this is a timing benchmark): random sleeper forces and
 smooth analytic mobilities Y = j omega * 1e-9 exp(-j k d) exp(-eta k d / 2) / sqrt(d / 1 m)
 (Rayleigh-like, c = 150 m/s, eta = 0.1) for receivers at 4..23 m from the
 track centre line.  Timed: the rank-1 path including the 153 force FFTs
-(``force_spectra`` + ``receiver_psd(method="rank1")`` for every receiver); the
-mobilities are generated per receiver outside the timer (that is the ground
-model's job).  The full N x N path (``receiver_psd(method="full")``, which builds
+(``force_spectra`` + one ``receiver_psd(method="rank1")`` call for all receivers,
+which reads the 6.4 GB of mobilities once and each block of F once), each the best of
+``--repeat`` runs, with the first (cold) run reported too, and for comparison one
+call per receiver; the mobilities are generated outside the timer (that is the
+ground model's job).  The full N x N path (``receiver_psd(method="full")``, which builds
 S_FF from F and evaluates Y^H S_FF Y) is run on a subset of frequency bins
 (every ``stride``-th bin) for all receivers, and its time is extrapolated
 linearly in the number of bins.  Prints JSON.
 
-Run: python3 benches/bench_coupling.py [--stride 256] [--workers N (default: the cores)]
+Run: python3 benches/bench_coupling.py [--stride 256] [--repeat 3] [--workers N (default: the cores)]
+(needs about 8 GB of memory).
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=256, help="full N x N path on every stride-th bin")
     ap.add_argument("--workers", type=int, default=os.cpu_count(),
                     help="threads of the force FFTs and of the rank-1 sum")
+    ap.add_argument("--repeat", type=int, default=3, help="best of N runs of the rank-1 timings")
     ap.add_argument("--fmax", type=float, default=250.0, help="also time the rank-1 kernel on 0..fmax Hz")
     args = ap.parse_args()
     rng = np.random.default_rng(1)
@@ -62,20 +66,33 @@ def main() -> None:
     T = hybrid.record_duration(time_axis)
 
     # --- rank-1 path, including the FFTs ---------------------------------
-    t0 = time.perf_counter()
-    f, F = hybrid.force_spectra(time_axis, forces, n_fft=N_TIME, workers=args.workers)
-    t_fft = time.perf_counter() - t0
-    t_kernel = 0.0
-    t_mob = 0.0
-    psd = np.empty((N_RECEIVERS, f.size))
+    # Each timing is the best of --repeat runs (the first run in a process
+    # also pays for mapping fresh memory; it is reported as "cold").
+    t_fft = t_fft_cold = np.inf
+    for rep in range(args.repeat):
+        F = None
+        t0 = time.perf_counter()
+        f, F = hybrid.force_spectra(time_axis, forces, n_fft=N_TIME, workers=args.workers)
+        dt_fft = time.perf_counter() - t0
+        t_fft_cold = dt_fft if rep == 0 else t_fft_cold
+        t_fft = min(t_fft, dt_fft)
+    t1 = time.perf_counter()
+    Y_all = np.empty((N_RECEIVERS, N_SLEEPERS, f.size), dtype=complex)  # 6.4 GB
     for r, yr in enumerate(receivers_y):
+        Y_all[r] = mobilities(f, yr)
+    t_mob = time.perf_counter() - t1
+    t_kernel = t_kernel_cold = np.inf
+    for rep in range(args.repeat):
         t1 = time.perf_counter()
-        Y = mobilities(f, yr)
-        t_mob += time.perf_counter() - t1
-        t1 = time.perf_counter()
-        psd[r] = hybrid.receiver_psd(F, Y, T, method="rank1", workers=args.workers)
-        t_kernel += time.perf_counter() - t1
-        del Y
+        psd = hybrid.receiver_psd(F, Y_all, T, method="rank1", workers=args.workers)
+        dt_kernel = time.perf_counter() - t1
+        t_kernel_cold = dt_kernel if rep == 0 else t_kernel_cold
+        t_kernel = min(t_kernel, dt_kernel)
+    # The same, one call per receiver (F read from memory once per receiver).
+    t1 = time.perf_counter()
+    for r in range(N_RECEIVERS):
+        hybrid.receiver_psd(F, Y_all[r], T, method="rank1", workers=args.workers)
+    t_kernel_per_receiver = time.perf_counter() - t1
     t_rank1 = t_fft + t_kernel
 
     # --- full N x N path on a subset of bins, extrapolated ----------------
@@ -120,6 +137,12 @@ def main() -> None:
         "rank1_seconds_total_including_fft": round(t_rank1, 3),
         "rank1_seconds_fft": round(t_fft, 3),
         "rank1_seconds_kernel": round(t_kernel, 3),
+        "rank1_seconds_fft_cold": round(t_fft_cold, 3),
+        "rank1_seconds_kernel_cold": round(t_kernel_cold, 3),
+        "rank1_seconds_kernel_one_call_per_receiver": round(t_kernel_per_receiver, 3),
+        "rank1_kernel_mobility_gigabytes": round(Y_all.nbytes / 1e9, 2),
+        "rank1_kernel_effective_read_gb_per_s": round((Y_all.nbytes + F.nbytes) / t_kernel / 1e9, 1),
+        "timing": f"rank-1: best of {args.repeat} runs; full: best of 3 on the subset",
         "target_rank1_seconds": 2.0,
         "mobility_generation_seconds_untimed": round(t_mob, 3),
         "rank1_band_fmax_hz": args.fmax,
