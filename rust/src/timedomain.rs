@@ -478,85 +478,131 @@ pub(crate) fn dense_solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     true
 }
 
-/// Newton step of the contact problem: solve `(I + D A) x = r` in place
-/// (`r` <- x), `D = diag(deriv) >= 0`, `A` (n x n, row-major) the symmetric
-/// positive definite compliance of the contacts.  Rows with `D_i = 0` (no
-/// contact) give `x_i = r_i`; dividing the others (set C) by `D_i` leaves
-/// the SPD system `(D_C^-1 + A_CC) x_C = D_C^-1 r_C - A_CN r_N`, solved by
-/// Cholesky (no pivoting: half the work of the LU).  Returns false, with `r`
-/// untouched, if a pivot is not positive.  `work` (n x n) and `active` (n)
-/// are scratch.
-#[inline(always)]
-fn contact_newton_step(a: &[f64], deriv: &[f64], r: &mut [f64], n: usize, work: &mut [f64], active: &mut [usize]) -> bool {
-    let mut m = 0;
-    for i in 0..n {
-        if deriv[i] > 0.0 {
-            active[m] = i;
-            m += 1;
-        }
+/// Newton step of the contact problem `(I + D A) x = r`, `D = diag(deriv)
+/// >= 0`, `A` (n x n, row-major) the symmetric positive definite compliance
+/// of the contacts.  Rows with `D_i = 0` (no contact) give `x_i = r_i`;
+/// dividing the others (set C) by `D_i` leaves the SPD system
+/// `(D_C^-1 + A_CC) x_C = D_C^-1 r_C - A_CN r_N`, solved by Cholesky (no
+/// pivoting: half the work of the LU).  [`ContactFactor::factorise`] once,
+/// then [`ContactFactor::solve`] for one or more right-hand sides (a chord
+/// iteration reuses the factor of an earlier Jacobian).
+#[derive(Clone, Debug, Default)]
+struct ContactFactor {
+    n: usize,
+    /// The contact set C and its size.
+    active: Vec<usize>,
+    m: usize,
+    /// D at factorisation.
+    deriv: Vec<f64>,
+    /// Cholesky factor of D_C^-1 + A_CC (lower, row-major n x n storage) and
+    /// the reciprocals of its diagonal.
+    l: Vec<f64>,
+    rdiag: Vec<f64>,
+    /// Whether the last factorisation succeeded.
+    ok: bool,
+}
+
+impl ContactFactor {
+    /// Largest contact set (the right-hand side lives on the stack).
+    const MAX: usize = 64;
+
+    fn new(n: usize) -> Self {
+        ContactFactor { n, active: vec![0; n], m: 0, deriv: vec![0.0; n], l: vec![0.0; n * n], rdiag: vec![0.0; n], ok: false }
     }
-    // Right-hand side on the stack (the LU path takes more than 64 contacts).
-    let mut rhs = [0.0f64; 64];
-    if m > rhs.len() {
-        return false;
+
+    /// Whether there is a factor and `deriv` has its contact set.
+    fn same_set(&self, deriv: &[f64]) -> bool {
+        self.ok && deriv.iter().zip(&self.deriv).all(|(a, b)| (*a > 0.0) == (*b > 0.0))
     }
-    // Lower triangle of S = D_C^-1 + A_CC.
-    for p in 0..m {
-        let i = active[p];
-        for q in 0..=p {
-            work[p * n + q] = a[i * n + active[q]];
-        }
-        work[p * n + p] += 1.0 / deriv[i];
+
+    /// Factorise for `D = diag(deriv)`; false if a pivot is not positive (or
+    /// the contact set exceeds [`ContactFactor::MAX`]).
+    fn factorise(&mut self, a: &[f64], deriv: &[f64]) -> bool {
+        self.ok = self.factorise_inner(a, deriv);
+        self.ok
     }
-    for p in 0..m {
-        let i = active[p];
-        let mut s = r[i] / deriv[i];
-        if m < n {
-            for j in 0..n {
-                if !(deriv[j] > 0.0) {
-                    s -= a[i * n + j] * r[j];
-                }
+
+    fn factorise_inner(&mut self, a: &[f64], deriv: &[f64]) -> bool {
+        let n = self.n;
+        self.deriv.copy_from_slice(deriv);
+        let mut m = 0;
+        for i in 0..n {
+            if deriv[i] > 0.0 {
+                self.active[m] = i;
+                m += 1;
             }
         }
-        rhs[p] = s;
-    }
-    for j in 0..m {
-        let mut d = work[j * n + j];
-        for k in 0..j {
-            d -= work[j * n + k] * work[j * n + k];
-        }
-        if !(d > 0.0) || !d.is_finite() {
+        self.m = m;
+        if m > Self::MAX {
             return false;
         }
-        let d = d.sqrt();
-        work[j * n + j] = d;
-        let rd = 1.0 / d;
-        for i in j + 1..m {
-            let mut s = work[i * n + j];
-            for k in 0..j {
-                s -= work[i * n + k] * work[j * n + k];
+        let (active, work) = (&self.active, &mut self.l);
+        // Lower triangle of S = D_C^-1 + A_CC.
+        for p in 0..m {
+            let i = active[p];
+            for q in 0..=p {
+                work[p * n + q] = a[i * n + active[q]];
             }
-            work[i * n + j] = s * rd;
+            work[p * n + p] += 1.0 / deriv[i];
+        }
+        for j in 0..m {
+            let mut d = work[j * n + j];
+            for k in 0..j {
+                d -= work[j * n + k] * work[j * n + k];
+            }
+            if !(d > 0.0) || !d.is_finite() {
+                return false;
+            }
+            let d = d.sqrt();
+            work[j * n + j] = d;
+            let rd = 1.0 / d;
+            self.rdiag[j] = rd;
+            for i in j + 1..m {
+                let mut s = work[i * n + j];
+                for k in 0..j {
+                    s -= work[i * n + k] * work[j * n + k];
+                }
+                work[i * n + j] = s * rd;
+            }
+        }
+        true
+    }
+
+    /// Solve `(I + D A) x = r` in place (`r` <- x) with the factor's D.
+    fn solve(&self, a: &[f64], r: &mut [f64]) {
+        let (n, m, active, l, rd) = (self.n, self.m, &self.active, &self.l, &self.rdiag);
+        let deriv = &self.deriv;
+        let mut rhs = [0.0f64; Self::MAX];
+        for p in 0..m {
+            let i = active[p];
+            let mut s = r[i] / deriv[i];
+            if m < n {
+                for j in 0..n {
+                    if !(deriv[j] > 0.0) {
+                        s -= a[i * n + j] * r[j];
+                    }
+                }
+            }
+            rhs[p] = s;
+        }
+        for i in 0..m {
+            let mut s = rhs[i];
+            for k in 0..i {
+                s -= l[i * n + k] * rhs[k];
+            }
+            rhs[i] = s * rd[i];
+        }
+        for i in (0..m).rev() {
+            let mut s = rhs[i];
+            for k in i + 1..m {
+                s -= l[k * n + i] * rhs[k];
+            }
+            rhs[i] = s * rd[i];
+        }
+        for p in 0..m {
+            r[active[p]] = rhs[p];
         }
     }
-    for i in 0..m {
-        let mut s = rhs[i];
-        for k in 0..i {
-            s -= work[i * n + k] * rhs[k];
-        }
-        rhs[i] = s / work[i * n + i];
-    }
-    for i in (0..m).rev() {
-        let mut s = rhs[i];
-        for k in i + 1..m {
-            s -= work[k * n + i] * rhs[k];
-        }
-        rhs[i] = s / work[i * n + i];
-    }
-    for p in 0..m {
-        r[active[p]] = rhs[p];
-    }
-    true
 }
 
 /// A symmetric banded matrix under a bandwidth-reducing (reverse Cuthill-McKee)
@@ -1021,10 +1067,10 @@ pub struct Simulation {
     // Work buffers.
     u_new: Vec<f64>,
     jac: Vec<f64>,
+    contact_factor: ContactFactor,
     res: Vec<f64>,
     base: Vec<f64>,
     deriv: Vec<f64>,
-    active: Vec<usize>,
     /// Vehicle work vectors: history terms and the free response.
     vh_m: DVector<f64>,
     vh_c: DVector<f64>,
@@ -1352,10 +1398,10 @@ impl Simulation {
             last_iterations: 0,
             u_new: vec![0.0; n_t],
             jac: vec![0.0; n_lambda * n_lambda],
+            contact_factor: ContactFactor::new(n_lambda),
             res: vec![0.0; n_lambda],
             base: vec![0.0; n_lambda],
             deriv: vec![0.0; n_lambda],
-            active: vec![0; n_lambda],
             vh_m: DVector::zeros(n_v),
             vh_c: DVector::zeros(n_v),
             z_free: DVector::zeros(n_v),
@@ -1652,7 +1698,14 @@ impl Simulation {
                 )));
             }
             iterations += 1;
-            if !contact_newton_step(&sk.amat, &self.deriv, &mut self.res, n_l, &mut self.jac, &mut self.active) {
+            // The second iteration reuses the first one's factor when the
+            // contact set is the same (a chord step: the Jacobian has hardly
+            // changed, and the residual test below still decides); the others
+            // factorise their own Jacobian.
+            let chord = iterations == 2 && self.contact_factor.same_set(&self.deriv);
+            if chord || self.contact_factor.factorise(&sk.amat, &self.deriv) {
+                self.contact_factor.solve(&sk.amat, &mut self.res);
+            } else {
                 // Not positive definite (should not happen for a compliance
                 // matrix): the general LU path on J = I + D A.
                 for i in 0..n_l {
@@ -1982,6 +2035,28 @@ mod timing {
         let t = std::time::Instant::now();
         sim.advance(n).unwrap();
         eprintln!("{:.2} us per step (n {}, bw {}, z entries {})", t.elapsed().as_secs_f64() * 1e6 / n as f64, sim.track.structure.n_dofs, sim.free_step.bandwidth(), sim.kin.z_cols.len());
+    }
+
+    #[test]
+    fn contact_factor_solves_the_newton_system() {
+        // (I + D A) x = r with a wheel out of contact (D = 0) and an SPD A.
+        let n = 4;
+        let a: Vec<f64> = (0..n * n).map(|k| { let (i, j) = (k / n, k % n); if i == j { 2.0e-9 } else { 0.4e-9 / (1.0 + (i as f64 - j as f64).abs()) } }).collect();
+        let deriv = [3.0e9, 0.0, 1.5e9, 2.5e9];
+        let r0 = [100.0, -20.0, 35.0, -5.0];
+        let mut f = ContactFactor::new(n);
+        assert!(f.factorise(&a, &deriv));
+        let mut x = r0;
+        f.solve(&a, &mut x);
+        for i in 0..n {
+            let lhs: f64 = x[i] + deriv[i] * (0..n).map(|j| a[i * n + j] * x[j]).sum::<f64>();
+            assert!((lhs - r0[i]).abs() <= 1e-12 * r0[i].abs().max(1.0), "row {i}: {lhs} vs {}", r0[i]);
+        }
+        assert!(f.same_set(&[1.0, 0.0, 2.0, 3.0]) && !f.same_set(&[1.0, 1.0, 2.0, 3.0]));
+        // Not positive definite: refused, and no chord reuse afterwards.
+        let bad: Vec<f64> = a.iter().map(|v| -v).collect();
+        assert!(!f.factorise(&bad, &[1.0e9; 4]));
+        assert!(!f.same_set(&[1.0e9; 4]));
     }
 
     #[test]
