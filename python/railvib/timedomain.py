@@ -483,7 +483,8 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
     threads : int, optional
         1: everything on the calling thread; 2: the time-only work of each
         step (wheel positions, contact table, roughness, contact flexibility)
-        is computed ahead on a second thread.  Default: 2 when the machine has
+        is computed ahead on a second thread, which also moves the records
+        into the result arrays.  Default: 2 when the machine has
         two or more cores.  Use 1 where every core is already busy (one
         simulation per core in a parameter sweep).  Results are bit-identical.
 
