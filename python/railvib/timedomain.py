@@ -463,7 +463,7 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
     output_every : int
         Record every n-th step (plain sampling, no anti-alias filter: force
         content above half the record rate folds into the band below it).
-        Recording 153 sleepers every step at 10 kHz costs about 15 % of the run
+        Recording 153 sleepers every step at 10 kHz costs about 10 % of the run
         and 130 MB for the thesis pass-by; a coarser record rate is safe only
         where the recorded forces are negligible above half of it (the sleeper
         forces are low-passed by the track; contact forces are not).
