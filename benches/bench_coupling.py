@@ -5,16 +5,17 @@ smooth analytic mobilities Y = j omega * 1e-9 exp(-j k d) exp(-eta k d / 2) / sq
 (Rayleigh-like, c = 150 m/s, eta = 0.1) for receivers at 4..23 m from the
 track centre line.  Timed: the rank-1 path including the 153 force FFTs
 (``force_spectra`` + one ``receiver_psd(method="rank1")`` call for all receivers,
-which reads the 6.4 GB of mobilities once and each block of F once), each the best of
-``--repeat`` runs, with the first (cold) run reported too, and for comparison one
-call per receiver; the mobilities are generated outside the timer (that is the
-ground model's job).  The full N x N path (``receiver_psd(method="full")``, which builds
+which reads the 6.4 GB of mobilities once), each the best of ``--repeat`` runs,
+with the first (cold) run reported too; for comparison one call per receiver,
+and the same mobilities stored sleeper-major.  The mobilities are generated
+outside the timer (that is the ground model's job), frequency-major as
+``hybrid.ground_mobilities`` returns them.  The full N x N path (``receiver_psd(method="full")``, which builds
 S_FF from F and evaluates Y^H S_FF Y) is run on a subset of frequency bins
-(every ``stride``-th bin) for all receivers, and its time is extrapolated
-linearly in the number of bins.  Prints JSON.
+(every ``stride``-th bin) for all receivers, on both layouts (the faster
+counts), and its time is extrapolated linearly in the number of bins.  Prints JSON.
 
 Run: python3 benches/bench_coupling.py [--stride 256] [--repeat 3] [--workers N (default: the cores)]
-(needs about 8 GB of memory).
+(needs about 15 GB of memory).
 """
 
 from __future__ import annotations
@@ -76,34 +77,55 @@ def main() -> None:
         dt_fft = time.perf_counter() - t0
         t_fft_cold = dt_fft if rep == 0 else t_fft_cold
         t_fft = min(t_fft, dt_fft)
+    # Mobilities stored frequency-major, as hybrid.ground_mobilities returns
+    # them (the ground is evaluated per frequency for all sleepers): the
+    # logical (R, N, n_f) array is a transposed view of (n_f, R, N).
     t1 = time.perf_counter()
-    Y_all = np.empty((N_RECEIVERS, N_SLEEPERS, f.size), dtype=complex)  # 6.4 GB
+    Y_store = np.empty((f.size, N_RECEIVERS, N_SLEEPERS), dtype=complex)  # 6.4 GB
     for r, yr in enumerate(receivers_y):
-        Y_all[r] = mobilities(f, yr)
+        Y_store[:, r, :] = mobilities(f, yr).T
+    Y_all = Y_store.transpose(1, 2, 0)
     t_mob = time.perf_counter() - t1
-    t_kernel = t_kernel_cold = np.inf
-    for rep in range(args.repeat):
-        t1 = time.perf_counter()
-        psd = hybrid.receiver_psd(F, Y_all, T, method="rank1", workers=args.workers)
-        dt_kernel = time.perf_counter() - t1
-        t_kernel_cold = dt_kernel if rep == 0 else t_kernel_cold
-        t_kernel = min(t_kernel, dt_kernel)
-    # The same, one call per receiver (F read from memory once per receiver).
+
+    def best_of(fn):
+        best = cold = np.inf
+        for rep in range(args.repeat):
+            t1 = time.perf_counter()
+            result = fn()
+            dt = time.perf_counter() - t1
+            cold = dt if rep == 0 else cold
+            best = min(best, dt)
+        return best, cold, result
+
+    t_kernel, t_kernel_cold, psd = best_of(
+        lambda: hybrid.receiver_psd(F, Y_all, T, method="rank1", workers=args.workers))
+    # The same, one call per receiver.
     t1 = time.perf_counter()
     for r in range(N_RECEIVERS):
         hybrid.receiver_psd(F, Y_all[r], T, method="rank1", workers=args.workers)
     t_kernel_per_receiver = time.perf_counter() - t1
+    # The same mobilities stored sleeper-major (each sleeper's spectrum contiguous).
+    Y_sleeper_major = np.ascontiguousarray(Y_all)
+    t_kernel_sleeper_major, _, psd_sm = best_of(
+        lambda: hybrid.receiver_psd(F, Y_sleeper_major, T, method="rank1", workers=args.workers))
+    layouts_rel_diff = float(np.max(np.abs(psd_sm - psd) / np.max(psd, axis=-1, keepdims=True)))
+    del Y_sleeper_major, psd_sm
     t_rank1 = t_fft + t_kernel
 
     # --- full N x N path on a subset of bins, extrapolated ----------------
     sel = np.arange(1, f.size - 1, args.stride)  # interior bins
     Fs = F[:, sel]
     Ys = np.stack([mobilities(f[sel], yr, full_grid=False) for yr in receivers_y])  # (R, N, n_sub)
-    t_full_sub = np.inf
-    for _ in range(3):  # best of 3 (shared machine)
-        t1 = time.perf_counter()
-        psd_full = hybrid.receiver_psd(Fs, Ys, T, method="full")
-        t_full_sub = min(t_full_sub, time.perf_counter() - t1)
+    # The N x N path on both layouts; the faster one counts.
+    Ys_fm = np.ascontiguousarray(np.transpose(Ys, (2, 0, 1))).transpose(1, 2, 0)
+    t_full_by_layout = {}
+    for name, Yl in (("sleeper_major", Ys), ("frequency_major", Ys_fm)):
+        t_full_by_layout[name] = np.inf
+        for _ in range(3):  # best of 3 (shared machine)
+            t1 = time.perf_counter()
+            psd_full = hybrid.receiver_psd(Fs, Yl, T, method="full")
+            t_full_by_layout[name] = min(t_full_by_layout[name], time.perf_counter() - t1)
+    t_full_sub = min(t_full_by_layout.values())
     # one receiver alone (S_FF cannot be shared between receivers)
     t_full_one = np.inf
     t_rank1_one = np.inf
@@ -140,6 +162,9 @@ def main() -> None:
         "rank1_seconds_fft_cold": round(t_fft_cold, 3),
         "rank1_seconds_kernel_cold": round(t_kernel_cold, 3),
         "rank1_seconds_kernel_one_call_per_receiver": round(t_kernel_per_receiver, 3),
+        "rank1_seconds_kernel_sleeper_major_mobilities": round(t_kernel_sleeper_major, 3),
+        "rank1_max_rel_difference_between_layouts": layouts_rel_diff,
+        "full_seconds_subset_by_layout": {k: round(val, 4) for k, val in t_full_by_layout.items()},
         "rank1_kernel_mobility_gigabytes": round(Y_all.nbytes / 1e9, 2),
         "rank1_kernel_effective_read_gb_per_s": round((Y_all.nbytes + F.nbytes) / t_kernel / 1e9, 1),
         "timing": f"rank-1: best of {args.repeat} runs; full: best of 3 on the subset",

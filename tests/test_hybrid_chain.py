@@ -155,6 +155,8 @@ def test_ground_cache_reuses_and_shares_results(tmp_path):
     again = hybrid.ground_mobilities(ground, f, xs, [(5.0, 4.0)], cache=cache)
     assert (cache.hits, cache.misses) == (1, 1)
     np.testing.assert_array_equal(first, again)
+    # (R, N, n_f), stored frequency-major (sleepers contiguous), as receiver_spectrum reads it fastest.
+    assert first.shape == (1, xs.size, f.size) and first.strides[1] == first.itemsize
     # A second process sees the files; other inputs are other keys.
     other = hybrid.GroundCache(tmp_path / "cache")
     np.testing.assert_array_equal(hybrid.ground_mobilities(ground, f, xs, [(5.0, 4.0)], cache=other), first)

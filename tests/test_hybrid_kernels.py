@@ -200,14 +200,26 @@ def test_validation_messages(case):
 
 def test_threaded_rank1_sum_equals_one_call():
     """The rank-1 sum split into frequency chunks over threads gives the same
-    numbers as one einsum (same arithmetic per frequency), for one and for
-    several receivers; workers is validated."""
+    numbers as one einsum, for one and for several receivers, with the
+    mobilities stored sleeper-major (element-wise sum, same arithmetic) or
+    frequency-major (one matrix-vector product per frequency, equal to
+    rounding), and with a bin count that is not a whole number of chunks;
+    workers is validated."""
     rng = np.random.default_rng(3)
-    F = rng.standard_normal((40, 30000)) + 1j * rng.standard_normal((40, 30000))
-    Y = rng.standard_normal((3, 40, 30000)) + 1j * rng.standard_normal((3, 40, 30000))
+    n_f = 30011
+    F = rng.standard_normal((40, n_f)) + 1j * rng.standard_normal((40, n_f))
+    Y = rng.standard_normal((3, 40, n_f)) + 1j * rng.standard_normal((3, 40, n_f))
     one = hybrid.receiver_spectrum(F, Y, workers=1)
+    np.testing.assert_array_equal(one, np.einsum("rif,if->rf", Y, F))
     np.testing.assert_allclose(hybrid.receiver_spectrum(F, Y, workers=2), one, rtol=1e-14, atol=0)
     np.testing.assert_allclose(hybrid.receiver_spectrum(F, Y[1], workers=3), one[1], rtol=1e-14, atol=0)
     np.testing.assert_allclose(hybrid.receiver_psd(F, Y, 2.0, workers=2), np.abs(one) ** 2 / 2.0, rtol=1e-13)
+    # Frequency-major storage (as ground_mobilities returns it): same logical array.
+    Y_fm = np.ascontiguousarray(np.transpose(Y, (2, 0, 1))).transpose(1, 2, 0)
+    assert Y_fm.strides[1] == Y_fm.itemsize and np.array_equal(Y_fm, Y)
+    size = np.einsum("rif,if->rf", np.abs(Y), np.abs(F))  # size of the terms summed
+    for workers in (1, 2):
+        assert np.max(np.abs(hybrid.receiver_spectrum(F, Y_fm, workers=workers) - one) / size) < 1e-14
+    assert np.max(np.abs(hybrid.receiver_spectrum(F, Y_fm[2]) - one[2]) / size[2]) < 1e-14
     with pytest.raises(ValueError, match="workers"):
         hybrid.receiver_spectrum(F, Y, workers=0)

@@ -118,7 +118,8 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
         Frequencies, Hz, spacing ``df = 1 / (n_fft dt)``.
     F : array (n_sleepers, n_f) complex
         Spectra, N/Hz (x sqrt(2) inside the band for ``sided="one"``), phase
-        referenced to ``time[0]``.
+        referenced to ``time[0]``; stored frequency-major (a transposed view
+        of an (n_f, n_sleepers) array).
     """
     t, dt = _uniform_time(time)
     x = v.array("forces", forces, ndim=None)
@@ -133,7 +134,9 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
         raise ValueError(f"n_fft = {n_fft!r}: must be >= n_time = {t.size}")
     v.one_of("sided", sided, ("one", "two"))
     f = np.fft.rfftfreq(n_fft, dt)
-    F = sfft.rfft(x, n_fft, axis=-1, workers=workers)
+    # Frequency-major in memory (the sleepers contiguous for each frequency,
+    # as receiver_spectrum reads them), at the cost of the plain transform.
+    F = sfft.rfft(x.T, n_fft, axis=0, workers=workers).T if x.ndim == 2 else sfft.rfft(x, n_fft, workers=workers)
     scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
     F *= scale
     return f, F
@@ -268,25 +271,46 @@ def receiver_spectrum(F, Y, workers: int | None = None) -> np.ndarray:
     Large problems are split into frequency chunks summed on ``workers``
     threads (default: the machine's cores; numpy releases the GIL), with the
     same arithmetic per frequency as one call.
+
+    The sum is bound by reading ``Y`` from memory, and how fast depends on its
+    layout.  Mobilities stored frequency-major (the sleepers contiguous for
+    each frequency, as :func:`ground_mobilities` returns them) are summed as
+    one matrix-vector product ``Y(f) F(f)`` per frequency over all receivers
+    (BLAS); sleeper-major arrays (the sleepers' spectra contiguous) by an
+    element-wise sum over the sleepers.  Same numbers to rounding.
     """
     F = _spectra_array("F", F)
     Y = _spectra_array("Y", Y)
     if Y.shape[-2:] != F.shape:
         raise ValueError(f"Y: trailing shape {Y.shape[-2:]} must equal F's shape {F.shape} (n_sleepers, n_f)")
     workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
-    n_f = F.shape[-1]
-    if workers == 1 or Y.size < 1 << 20:
+    n_s, n_f = F.shape
+    lead = Y.shape[:-2]
+    # (n_f, R, N) view of Y: matrix-vector products need the sleepers at unit stride.
+    Yr = Y.reshape((-1, n_s, n_f)) if Y.ndim != 3 else Y
+    Yk = np.transpose(Yr, (2, 0, 1))
+    dtype = np.result_type(Y, F)
+    frequency_major = n_s > 1 and Yk.dtype == dtype and Yk.strides[-1] == Yk.itemsize
+    if not frequency_major and (workers == 1 or Y.size < 1 << 20):
         return _finite_result(np.einsum("...if,if->...f", Y, F), "F, Y")
-    out = np.empty(Y.shape[:-2] + (n_f,), dtype=np.result_type(Y, F))
+    out = np.empty((Yr.shape[0], n_f), dtype=dtype)
     chunk = max(1024, -(-n_f // (4 * workers)))
 
     def one_chunk(start: int) -> None:
         sl = slice(start, min(start + chunk, n_f))
-        out[..., sl] = np.einsum("...if,if->...f", Y[..., sl], F[:, sl])
+        if frequency_major:
+            Fk = np.ascontiguousarray(F[:, sl].T, dtype=dtype)  # (n_chunk, N)
+            out[:, sl] = np.matmul(Yk[sl], Fk[:, :, None])[..., 0].T
+        else:
+            out[:, sl] = np.einsum("rif,if->rf", Yr[..., sl], F[:, sl])
 
-    with ThreadPoolExecutor(workers) as pool:
-        list(pool.map(one_chunk, range(0, n_f, chunk)))
-    return _finite_result(out, "F, Y")
+    if workers == 1:
+        for start in range(0, n_f, chunk):
+            one_chunk(start)
+    else:
+        with ThreadPoolExecutor(workers) as pool:
+            list(pool.map(one_chunk, range(0, n_f, chunk)))
+    return _finite_result(out.reshape(lead + (n_f,)), "F, Y")
 
 
 def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=None,
@@ -540,7 +564,9 @@ def ground_mobilities(ground, f, sleeper_x, receivers, component: str = "zz",
     With a :class:`GroundCache`, receptances computed before for the same ground,
     frequencies and geometry are reused.
 
-    Returns (n_receivers, n_sleepers, n_f) complex, ``Y = 1j omega alpha``.
+    Returns (n_receivers, n_sleepers, n_f) complex, ``Y = 1j omega alpha``,
+    stored frequency-major (a transposed view of an (n_f, n_receivers,
+    n_sleepers) array).
     """
     f = v.frequencies("f", f)
     xs = v.array("sleeper_x", sleeper_x)
@@ -565,7 +591,9 @@ def ground_mobilities(ground, f, sleeper_x, receivers, component: str = "zz",
         phase = np.unwrap(np.angle(alpha), axis=0)
         alpha = np.exp(_interp_columns(f, grid, log_mag) + 1j * _interp_columns(f, grid, phase))
     Y = (1j * 2.0 * np.pi * f)[:, None] * alpha
-    return np.ascontiguousarray(np.transpose(Y.reshape(f.size, pts.shape[0], xs.size), (1, 2, 0)))
+    # Frequency-major in memory, as computed (no copy): the rank-1 sum reads it
+    # fastest that way (see receiver_spectrum).
+    return np.transpose(Y.reshape(f.size, pts.shape[0], xs.size), (1, 2, 0))
 
 
 class GroundCache:
