@@ -61,6 +61,7 @@ __all__ = [
     "receiver_spectrum",
     "receiver_psd",
     "receiver_velocity",
+    "velocity_from_spectrum",
     "band_velocity_levels",
     "band_acceleration_levels",
     "acceleration_psd",
@@ -110,7 +111,7 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
         ``conj(F_i) F_j / T`` is the one-sided cross-PSD (module docstring);
         ``"two"``: ``F = dt rfft(forces, n_fft)``, the plain transform of eq. 2.27.
     workers : int, optional
-        Passed to ``scipy.fft.rfft``.
+        Threads of ``scipy.fft.rfft`` (default: the machine's cores).
 
     Returns
     -------
@@ -136,6 +137,7 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
     f = np.fft.rfftfreq(n_fft, dt)
     # Frequency-major in memory (the sleepers contiguous for each frequency,
     # as receiver_spectrum reads them), at the cost of the plain transform.
+    workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
     F = sfft.rfft(x.T, n_fft, axis=0, workers=workers).T if x.ndim == 2 else sfft.rfft(x, n_fft, workers=workers)
     scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
     F *= scale
@@ -393,10 +395,17 @@ def receiver_velocity(F, Y, n_time: int, dt: float, sided: str = "one") -> np.nd
     anyway); ``irfft`` drops their imaginary parts.  Parseval: ``sum(v^2) dt / T``
     equals ``sum(receiver_psd(F, Y, T)) df`` exactly.
     """
+    return velocity_from_spectrum(receiver_spectrum(F, Y), n_time, dt, sided)
+
+
+def velocity_from_spectrum(V, n_time: int, dt: float, sided: str = "one") -> np.ndarray:
+    """Velocity history from a receiver spectrum ``V = sum_i Y_i F_i`` on the
+    whole grid 0 .. n_time // 2 (:func:`receiver_spectrum`), m/s; the inverse
+    transform of :func:`receiver_velocity`."""
     n_time = v.positive_int("n_time", n_time)
     dt = v.positive("dt", dt)
     v.one_of("sided", sided, ("one", "two"))
-    V = receiver_spectrum(F, Y)
+    V = _spectra_array("V", V, ndim_min=1)
     if V.shape[-1] != n_time // 2 + 1:
         raise ValueError(f"n_time = {n_time!r}: spectra have {V.shape[-1]} bins, need n_time // 2 + 1")
     scale = dt * (np.sqrt(one_sided_weights(V.shape[-1], n_time)) if sided == "one" else 1.0)
@@ -763,14 +772,17 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     Y = ground_mobilities(ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
                           frequency_step=ground_frequency_step, progress=progress, executor=executor,
                           cache=cache)
-    psd = receiver_psd(F_all[:, sel], Y, T)
+    # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
+    # S_ww = |V|^2 / T, as receiver_psd(method="rank1").
+    V = receiver_spectrum(F_all[:, sel], Y)
+    psd = (V.real**2 + V.imag**2) / T
     levels = band_velocity_levels(f, psd, bands, reference)
-    # Band-limited velocity history: mobilities zero outside the analysis range.
-    Y_full = np.zeros((pts.shape[0], sleeper_x.size, f_all.size), dtype=complex)
-    Y_full[..., sel] = Y
-    # The whole padded length: the response outlasts the forces (propagation,
-    # ringing), so nothing of the energy is cut off.
-    velocity = receiver_velocity(F_all, Y_full, n_fft, time[1] - time[0])
+    # Band-limited velocity history (mobilities zero outside the analysis
+    # range) over the whole padded length: the response outlasts the forces
+    # (propagation, ringing), so nothing of the energy is cut off.
+    V_full = np.zeros((pts.shape[0], f_all.size), dtype=complex)
+    V_full[:, sel] = V
+    velocity = velocity_from_spectrum(V_full, n_fft, time[1] - time[0])
     time = time[0] + (time[1] - time[0]) * np.arange(n_fft)
     train_length = train_length if train_length is not None else getattr(passby, "train_length", None)
     speed = speed if speed is not None else getattr(passby, "speed", None)

@@ -295,7 +295,7 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
         nearest = _nearest_sleepers(run)
         if outputs.data == "npz":
             histories = {"time": r.time, "velocity": r.velocity} if outputs.time_histories else {}
-            np.savez_compressed(
+            np.savez(
                 tmp / "results.npz", frequency=r.frequency, psd=r.psd, receivers=r.receivers,
                 band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
                 band_levels=r.band_levels,

@@ -303,10 +303,14 @@ class PassBy:
         return names
 
     def save(self, path) -> None:
-        """Save losslessly to a ``.npz`` file (arrays + JSON metadata)."""
+        """Save losslessly to a ``.npz`` file (arrays + JSON metadata).
+
+        Not compressed: zlib saves 8 % of the thesis pass-by's 125 MB and takes
+        ten times as long (4.6 against 0.44 s).
+        """
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         meta = dict(self.metadata, speed=self.speed, rails=self.rails)
-        np.savez_compressed(path, **arrays, metadata=np.array(json.dumps(meta)))
+        np.savez(path, **arrays, metadata=np.array(json.dumps(meta)))
 
     @classmethod
     def load(cls, path) -> "PassBy":
