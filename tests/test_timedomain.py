@@ -343,17 +343,18 @@ def test_look_ahead_thread_gives_bit_identical_results():
     """threads=2 (time-only work computed ahead on a second thread, which also
     moves the record rows to the histories) reproduces threads=1 exactly, in
     every recorded quantity, with roughness on rail and wheels; here over three
-    advance() calls and with a record count that is not a whole number of
-    record blocks (833 records of every 3rd step)."""
+    advance() calls of 1000, 1000 and 10 steps (the last too short for the
+    second thread: it runs on the caller's) and a record count that is not a
+    whole number of record blocks (671 records of every 3rd step)."""
     train = presets.test_train_3car()
     track = presets.convurt_track()
     rough = roughness.ore_spectrum("low", min_wavelength=0.04, max_wavelength=10.0)
-    kw = dict(roughness=rough, wheel_roughness=rough, dt=1e-4, duration=0.25, output_every=3,
+    kw = dict(roughness=rough, wheel_roughness=rough, dt=1e-4, duration=0.201, output_every=3,
               max_frequency=1.0e3 / 6.0 - 1.0, track_length=120 * track.sleeper_spacing, seed=7,
               progress=False)
     one = td.simulate(train, track, 13.9, threads=1, **kw)
     two = td.simulate(train, track, 13.9, threads=2, **kw)
-    assert one.time.size == 2500 // 3 + 1
+    assert one.time.size == 2010 // 3 + 1
     for name in ("time", "contact_force", "sleeper_force", "rail_displacement", "rail_velocity",
                  "vehicle_acceleration", "vehicle_displacement", "penetration", "bump_stop_force",
                  "newton_iterations"):
