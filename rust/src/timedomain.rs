@@ -238,7 +238,8 @@ pub struct SimOptions {
 
 /// Map every page of a fresh (untouched) buffer now, so that the stepping
 /// loop does not take a page fault per 4 KiB of records (the thesis pass-by
-/// records 130 MB: 32 000 faults, about 1 us per step).  On Linux >= 5.14 one
+/// records 130 MB: 32 000 faults, 0.04 s in this kind of virtual machine,
+/// 0.03 s this way).  On Linux >= 5.14 one
 /// `madvise(MADV_POPULATE_WRITE)` call maps them in the kernel; otherwise one
 /// write per page does it.
 fn prefault(buf: &mut [f64]) {
