@@ -326,7 +326,9 @@ def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=No
         PSD).  May be None when ``S_FF`` is given.
     Y : array (N, n_f) or (n_receivers, N, n_f) complex
         Transfer mobilities sleeper -> receiver, m/s/N, on the same frequency grid
-        (``Y`` is not conjugated: v = sum_i Y_i F_i).
+        (``Y`` is not conjugated: v = sum_i Y_i F_i).  Stored frequency-major
+        (as :func:`ground_mobilities` returns them) they are summed fastest;
+        see :func:`receiver_spectrum`.
     T : float
         Record duration, s (not needed with ``S_FF``).
     method : ``"rank1"`` (default) or ``"full"``
