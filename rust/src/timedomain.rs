@@ -30,12 +30,13 @@
 //! with faer's sparse Cholesky and, once, solved for unit loads on every rail
 //! dof (the columns of its inverse, `Z`, kept only where they are not
 //! negligible: the inverse of this mass-dominated matrix decays within a few
-//! metres).  The same matrix is also factorised once as a band matrix under a
-//! reverse Cuthill-McKee ordering ([`Banded`], checked against faer in the
-//! tests), which is what a step uses: faer's general sparse solve has a setup
-//! cost per call several times the arithmetic of these small banded systems.
-//! A step then costs one banded product (M and C on the Newmark history), one
-//! banded solve for the "free" track response (no contact force this step), a
+//! metres).  The same matrix is also assembled as a band matrix under a
+//! reverse Cuthill-McKee ordering ([`Banded`]) and factorised two-sidedly
+//! ([`crate::twisted::TwistedStep`]), which is what a step uses: faer's general
+//! sparse solve has a setup cost per call several times the arithmetic of these
+//! small banded systems.  A step then costs one banded product (M and C on the
+//! Newmark history), one banded solve for the "free" track response (no
+//! contact force this step), a
 //! small dense product for the vehicle, and the contact solution:
 //! `u = u_free + Z N(x) F`, `z = z_free - V^-1 B^T lambda`, so the unknown
 //! forces (contacts and bump stops) satisfy a small nonlinear system solved by
@@ -607,11 +608,10 @@ impl ContactFactor {
 }
 
 /// A symmetric banded matrix under a bandwidth-reducing (reverse Cuthill-McKee)
-/// ordering, with an in-place Cholesky factorisation and allocation-free
-/// products and solves.  The per-step work of the engine on the constant
-/// effective track matrix: faer's general sparse solve costs about ten times
-/// more for these small banded systems (its setup per call dominates).  The
-/// factorisation is checked against faer's sparse Cholesky in the tests.
+/// ordering: the band storage from which [`crate::twisted::TwistedStep`]
+/// builds the per-step solve.  The one-sided product, Cholesky and solve below
+/// exist for the tests, as the reference the twisted kernels are checked
+/// against (and are themselves checked against faer).
 #[derive(Clone, Debug)]
 pub struct Banded {
     pub n: usize,
@@ -622,8 +622,6 @@ pub struct Banded {
     pub iperm: Vec<usize>,
     /// Lower band, row-major: entry (i, i - k) at `i * (bw + 1) + k`.
     pub band: Vec<f64>,
-    /// 1 / L_ii after factorisation.
-    rdiag: Vec<f64>,
 }
 
 /// Reverse Cuthill-McKee ordering of the symmetric pattern of `triplets`.
@@ -691,9 +689,13 @@ impl Banded {
                 band[a * (bw + 1) + (a - b)] += v;
             }
         }
-        Banded { n, bw, perm: perm.to_vec(), iperm, band, rdiag: Vec::new() }
+        Banded { n, bw, perm: perm.to_vec(), iperm, band }
     }
+}
 
+/// Reference products and solve for the tests.
+#[cfg(test)]
+impl Banded {
     /// y += A x, both in the new ordering.
     pub fn mul_add(&self, x: &[f64], y: &mut [f64]) {
         let w = self.bw + 1;
@@ -730,15 +732,10 @@ impl Banded {
 
     /// Cholesky factorisation in place (A = L L^T).
     pub fn factorise(&mut self) -> Result<()> {
-        crate::twisted::band_cholesky(self.n, self.bw, &mut self.band, "effective track matrix")?;
-        let w = self.bw + 1;
-        self.rdiag = (0..self.n).map(|i| 1.0 / self.band[i * w]).collect();
-        Ok(())
+        crate::twisted::band_cholesky(self.n, self.bw, &mut self.band, "effective track matrix")
     }
 
-    /// Solve L L^T x = b in place (new ordering).  The sums run from the
-    /// farthest band entry inwards so that only the last multiply-add (on the
-    /// value just computed) is on the sequential dependency chain.
+    /// Solve L L^T x = b in place (new ordering), after [`Banded::factorise`].
     pub fn solve(&self, b: &mut [f64]) {
         let w = self.bw + 1;
         for i in 0..self.n {
@@ -747,14 +744,14 @@ impl Banded {
             for k in (1..w.min(i + 1)).rev() {
                 s -= row[k] * b[i - k];
             }
-            b[i] = s * self.rdiag[i];
+            b[i] = s / self.band[i * w];
         }
         for i in (0..self.n).rev() {
             let mut s = b[i];
             for k in (1..w.min(self.n - i)).rev() {
                 s -= self.band[(i + k) * w + k] * b[i + k];
             }
-            b[i] = s * self.rdiag[i];
+            b[i] = s / self.band[i * w];
         }
     }
 }
