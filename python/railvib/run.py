@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from railvib import criteria as crit
+from railvib._progress import ProgressLine
 from railvib import hybrid, spectra
 from railvib.io import REPORT_GENERATOR, _check_target, _out_path, atomic_folder, write_csv, write_json
 
@@ -142,9 +143,10 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, levels: np.nd
     return out
 
 
-def _ground_progress(done: int, total: int) -> None:
-    end = "\n" if done == total else "\r"
-    print(f"railvib: ground {done}/{total} frequencies", end=end, file=sys.stderr, flush=True)
+def _ground_progress():
+    """``progress(done, total)`` for the ground evaluation, as one progress line."""
+    line = ProgressLine("railvib: ground")
+    return lambda done, total: line(done / total, f"{done} of {total} frequencies")
 
 
 def _ground_executor(workers: int | None):
@@ -198,7 +200,7 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
             passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
             reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
             duration=duration, ground_options=ground_options, executor=pool,
-            progress=_ground_progress if progress else None, cache=cache)
+            progress=_ground_progress() if progress else None, cache=cache)
     stages["ground_and_coupling"] = time.perf_counter() - t1
     judged = response.band_levels_passage if (a.passage_normalisation and
                                               response.band_levels_passage is not None) \

@@ -64,13 +64,13 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
 from railvib import _validate as v
+from railvib._progress import ProgressLine
 from railvib import spectra
 from railvib.contact import hertz, hertz_curvature_ratio
 from railvib.roughness import RailJoint, RoughnessSpectrum
@@ -390,11 +390,10 @@ def _progress_printer(enabled) -> Callable[[float, float, float], None] | None:
     if not enabled:
         return None
 
+    line = ProgressLine("railvib.timedomain")
+
     def show(fraction: float, t: float, t_end: float) -> None:
-        sys.stderr.write(f"\rrailvib.timedomain: {100 * fraction:5.1f} % (t = {t:.3f} of {t_end:.3f} s)")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        line(fraction, f"t = {t:.3f} of {t_end:.3f} s")
 
     return show
 
