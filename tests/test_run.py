@@ -76,6 +76,28 @@ def test_run_levels_are_consistent(small_run):
     np.testing.assert_allclose(r.band_levels_passage - r.band_levels, 10 * np.log10(r.duration / t_v))
 
 
+def test_criteria_margins_against_the_standards_formulas(small_run):
+    # Recomputed here from the published formulas, not from railvib.criteria:
+    # ISO 2631-2:1989 z-axis base curve (r.m.s. acceleration 1e-2 f^-0.5 m/s^2
+    # at 1-4 Hz, 5e-3 at 4-8 Hz, 6.25e-4 f at 8-80 Hz) as velocity a / (2 pi f);
+    # FTA level 20 log10(v / 2.54e-8 m/s) against 72 VdB (category 2, frequent).
+    result, out = small_run
+    r = result.response
+    levels = r.band_levels_passage
+    f = r.bands.centre
+    a = np.where(f < 4, 1e-2 / np.sqrt(f), np.where(f < 8, 5e-3, 6.25e-4 * f))
+    curve = 20 * np.log10(a / (2 * np.pi * f) / 1e-9)
+    inside = (r.bands.nominal >= 1) & (r.bands.nominal <= 80)
+    iso = np.max(levels[:, inside] - curve[inside], axis=1)
+    v_rms = 1e-9 * np.sqrt(np.sum(10 ** (levels / 10), axis=1))
+    fta = 20 * np.log10(v_rms / 2.54e-8) - 72.0
+    summary = json.loads((out / "summary.json").read_text())
+    for i, rec in enumerate(summary["receivers"]):
+        assert rec["criteria"]["iso2631_1989"]["margin_db"] == pytest.approx(iso[i], abs=0.01)
+        assert rec["criteria"]["fta"]["margin_db"] == pytest.approx(fta[i], abs=0.01)
+    assert iso[0] > iso[1] and fta[0] > fta[1]
+
+
 def test_cli_run_and_errors(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(SMALL.replace("speed = 13.9", "speed = -1.0"))
@@ -85,3 +107,24 @@ def test_cli_run_and_errors(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
     assert cli.main(["run", "--preset", "no_such_case", "--out", str(tmp_path / "o")]) == 2
     assert "no_such_case" in capsys.readouterr().err
+
+
+def test_run_with_force_copies():
+    # 140 m of track leaves a block of valid sleepers in the middle; one copy on
+    # each side triples the loaded track and lengthens the record by two block
+    # travel times.
+    text = (SMALL.replace("track_length = 80.0", "track_length = 140.0").replace("x = 40.0", "x = 70.0")
+            + "force_copies_before = 1\nforce_copies_after = 1\n")
+    result = run.run_scenario(scenario.load_scenario(text), None, progress=False, workers=1)
+    p, r = result.passby, result.response
+    n_block = int(np.count_nonzero(p.valid_sleepers))
+    assert n_block > 10
+    first, last, loaded = r.inputs["loaded_sleepers"]
+    assert loaded == 3 * n_block
+    spacing = float(np.mean(np.diff(p.sleeper_positions)))
+    block = n_block * spacing
+    assert first == pytest.approx(p.sleeper_positions[p.valid_sleepers][0] - block)
+    assert last == pytest.approx(p.sleeper_positions[p.valid_sleepers][-1] + block)
+    record = p.time.size * (p.time[1] - p.time[0])
+    assert r.duration == pytest.approx(record + 2 * block / result.built.speed, abs=3e-4)
+    assert np.all(np.isfinite(r.band_levels)) and r.overall_levels[0] > r.overall_levels[1]

@@ -462,3 +462,20 @@ def test_toml_writer_values():
     data = {"a": 1, "b": -2.5e-9, "c": math.inf, "d": "x\"y\\z\n\u007f", "e": [1.0, 2.0],
             "f": True, "g": {"h": [{"i": 1}, {"i": 2}]}, "odd key": "v"}
     assert tomllib.loads(sc.dict_to_toml(data)) == data
+
+
+def test_force_copies_keys():
+    s = sc.load_scenario(BASE + "\n[analysis]\nforce_copies_before = 1\nforce_copies_after = 2\n")
+    assert (s.analysis.force_copies_before, s.analysis.force_copies_after) == (1, 2)
+    assert "force_copies_after = -1: must be in [0, 100]" in one_error(BASE + "\n[analysis]\nforce_copies_after = -1\n")
+    assert "an integer" in one_error(BASE + "\n[analysis]\nforce_copies_before = 1.5\n")
+    still = BASE.replace("speed = 13.9", "speed = 0.0") + "\n[analysis]\nforce_copies_after = 1\n"
+    message = one_error(still)
+    assert message.startswith("analysis.force_copies_after = 1:") and "train.speed > 0" in message
+
+
+def test_bad_name_does_not_garble_the_header():
+    for line in ('nme = "x"\n', "name = 5\n"):
+        with pytest.raises(sc.ScenarioError) as info:
+            sc.load_scenario(line + BASE, name="my_case")
+        assert str(info.value).startswith("scenario 'my_case':"), str(info.value)

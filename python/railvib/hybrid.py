@@ -58,6 +58,7 @@ __all__ = [
     "one_sided_weights",
     "cross_spectral_matrix",
     "averaged_cross_spectral_matrix",
+    "replicate_sleeper_forces",
     "receiver_spectrum",
     "receiver_psd",
     "receiver_velocity",
@@ -142,6 +143,114 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
     scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
     F *= scale
     return f, F
+
+
+def _copies(name: str, value) -> int:
+    if isinstance(value, bool) or int(value) != value or not 0 <= value <= MAX_FORCE_COPIES:
+        raise ValueError(f"{name} = {value!r}: must be an integer from 0 to {MAX_FORCE_COPIES}")
+    return int(value)
+
+
+#: Largest number of copies on either side accepted by :func:`replicate_sleeper_forces`.
+MAX_FORCE_COPIES = 100
+
+
+def replicate_sleeper_forces(time, forces, sleeper_x, speed: float, copies_after: int = 1,
+                             copies_before: int = 0, block=None):
+    """A longer pass-by from copies of a block of sleeper forces (thesis ch. 2.3.1).
+
+    A train at constant ``speed`` loads a sleeper a distance L further along
+    the track (in +x, the direction of travel) L / speed later.  On a uniform
+    track the forces under a block of ``n`` consecutive sleepers (spacing d,
+    L = n d) can therefore be copied, each copy shifted by L along the track and
+    by L / speed in time, to build the forces of a longer track than was
+    simulated, at no extra time-domain cost.  The copies repeat the block's
+    roughness and joint excitation too (a periodic track).
+
+    Parameters
+    ----------
+    time : array (n_time,)
+        Uniform sample times, s.
+    forces : array (n_sleepers, n_time)
+        Sleeper force histories, N.
+    sleeper_x : array (n_sleepers,)
+        Sleeper positions, m.
+    speed : float
+        Train speed, m/s (> 0).
+    copies_after, copies_before : int
+        Copies placed after the block (larger x, later) and before it
+        (smaller x, earlier), 0 .. ``MAX_FORCE_COPIES``.
+    block : boolean mask, index array or slice, optional
+        The sleepers copied: consecutive and evenly spaced, away from the rail
+        ends and from the start of the run (e.g. ``PassBy.valid_sleepers``,
+        whose forces start and end unloaded).  Default: all.
+
+    Returns
+    -------
+    time : array (n_time_new,)
+        The same dt, starting ``ceil(copies_before L / (speed dt))`` samples
+        before the input's first sample and ending
+        ``ceil(copies_after L / (speed dt))`` samples after its last.
+    forces : array ((1 + copies_before + copies_after) n, n_time_new)
+        The block and its copies, zero before and after the input record.
+    sleeper_x : array ((1 + copies_before + copies_after) n,)
+        Increasing positions, the block at its own place.
+
+    The delays are applied exactly in the frequency domain, ``F e^{-j omega
+    tau}`` (the project's transform, eq. 2.27), so a delay that is not a whole
+    number of time steps is the band-limited interpolation of the block's
+    history; a whole number of steps gives the plain shift.
+    """
+    t, dt = _uniform_time(time)
+    x = v.array("forces", forces, ndim=2)
+    xs = v.array("sleeper_x", sleeper_x)
+    if x.shape != (xs.size, t.size):
+        raise ValueError(f"forces: shape {x.shape} must be (n_sleepers, n_time) = ({xs.size}, {t.size})")
+    speed = v.positive("speed", speed)
+    after = _copies("copies_after", copies_after)
+    before = _copies("copies_before", copies_before)
+    if block is not None and not isinstance(block, slice):
+        block = np.asarray(block)
+        if block.dtype == bool and block.shape != xs.shape:
+            raise ValueError(f"block: boolean mask of shape {block.shape}, sleeper_x has {xs.size} sleepers")
+        if block.dtype != bool and (block.dtype.kind not in "iu" or block.ndim != 1 or
+                                    np.any((block < 0) | (block >= xs.size))):
+            raise ValueError(f"block: must be a boolean mask, a slice or sleeper indices 0..{xs.size - 1}")
+    index = np.arange(xs.size)[slice(None) if block is None else block]
+    if index.size < 1 or np.any(np.diff(index) != 1):
+        raise ValueError(f"block: selects {index.size} sleepers; must be one run of consecutive sleepers")
+    xb = xs[index]
+    if index.size > 1:
+        spacing = np.diff(xb)
+        if np.any(spacing <= 0) or np.ptp(spacing) > 1e-6 * spacing.mean():
+            raise ValueError(f"sleeper_x: the block's spacing varies from {spacing.min()!r} to "
+                             f"{spacing.max()!r} m; copies need evenly spaced sleepers")
+        spacing = float(spacing.mean())
+    elif xs.size > 1:
+        spacing = float(np.min(np.abs(np.diff(xs))))
+    else:
+        raise ValueError("sleeper_x: one sleeper gives no block length; give at least two sleepers")
+    length = spacing * index.size
+    delay = length / speed  # s between one copy and the next
+    n_copies = 1 + before + after
+    # Whole samples before and after the record, so that the block itself
+    # keeps its simulated samples (a whole-step shift).
+    n_before = int(np.ceil(before * delay / dt - 1e-9))
+    n_new = t.size + n_before + int(np.ceil(after * delay / dt - 1e-9))
+    fb = x[index]
+    if n_copies == 1:
+        return t.copy(), fb.copy(), xb.copy()
+    n_fft = 1 << int(np.ceil(np.log2(n_new)))  # room for every shift, no wrap-around
+    w = 2.0 * np.pi * np.fft.rfftfreq(n_fft, dt)
+    spectrum = sfft.rfft(fb, n_fft, axis=-1)
+    out = np.empty((n_copies * index.size, n_new))
+    for k in range(n_copies):  # copy k: (k - before) block lengths along, as many delays later
+        shift = n_before * dt + (k - before) * delay  # >= 0, s after the new record's start
+        shifted = sfft.irfft(spectrum * np.exp(-1j * w * shift), n_fft, axis=-1)
+        out[k * index.size:(k + 1) * index.size] = shifted[:, :n_new]
+    positions = np.concatenate([xb + (k - before) * length for k in range(n_copies)])
+    new_time = t[0] + dt * (np.arange(n_new) - n_before)
+    return new_time, out, positions
 
 
 def one_sided_weights(n_f: int, n_fft: int | None = None) -> np.ndarray:
@@ -698,7 +807,8 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
                       component: str = "zz", duration: float | None = None,
                       ground_options: dict | None = None, ground_frequency_step: float | None = None,
                       progress=None, executor=None,
-                      cache: GroundCache | None = None) -> ReceiverResponse:
+                      cache: GroundCache | None = None,
+                      force_copies_before: int = 0, force_copies_after: int = 0) -> ReceiverResponse:
     """Receiver vibration from a pass-by: sleeper forces x ground mobilities (thesis ch. 2.3).
 
     Parameters
@@ -740,6 +850,12 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
         Where the blocks of ground frequencies run (:func:`ground_mobilities`).
     cache : GroundCache, optional
         Reuse ground receptances computed before for the same inputs.
+    force_copies_before, force_copies_after : int
+        Lengthen the pass-by by copies of the sleeper forces, delayed by the
+        travel time (:func:`replicate_sleeper_forces`, thesis ch. 2.3.1): the
+        block copied is the pass-by's ``valid_sleepers`` (all sleepers if it
+        has none), and only the block and its copies load the ground.  Default
+        0 and 0: the simulated sleepers as they are.
 
     The receiver PSD is the rank-1 form |sum_i F_i Y_i|^2 / T (exact for one
     realisation, :func:`receiver_psd`), averaged over the record length T.
@@ -750,13 +866,28 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     sleeper_x = v.array("passby.sleeper_positions", passby.sleeper_positions)
     if forces.shape[0] != sleeper_x.size:
         raise ValueError(f"passby.sleeper_force: {forces.shape[0]} rows but {sleeper_x.size} sleeper positions")
+    speed = speed if speed is not None else getattr(passby, "speed", None)
+    copies = (_copies("force_copies_before", force_copies_before),
+              _copies("force_copies_after", force_copies_after))
+    block = None
+    if any(copies):
+        if not speed:
+            raise ValueError(f"speed = {speed!r}: copies of the sleeper forces need the train speed (> 0 m/s)")
+        valid = getattr(passby, "valid_sleepers", None)
+        if valid is not None and not np.any(valid):
+            raise ValueError("force_copies: the pass-by has no valid sleepers to copy (every sleeper is "
+                             "too near a rail end or the start); simulate a longer track")
+        block = None if valid is None else np.asarray(valid, dtype=bool)
+        time, forces, sleeper_x = replicate_sleeper_forces(time, forces, sleeper_x, speed, copies_after=copies[1],
+                                                           copies_before=copies[0], block=block)
     pts = _receiver_points(receivers)
     bands = spectra.third_octave_bands(fmin, fmax)
     T = record_duration(time)
     if duration is not None:
         duration = v.positive("duration", duration)
         if duration < T * (1 - 1e-9):
-            raise ValueError(f"duration = {duration!r}: must be >= the record length {T} s")
+            copied = " of the pass-by and its force copies" if any(copies) else ""
+            raise ValueError(f"duration = {duration!r}: must be >= the record length {T} s{copied}")
         n_pad = int(round(duration / (time[1] - time[0])))
         time = time[0] + (time[1] - time[0]) * np.arange(n_pad)
         forces = np.pad(forces, ((0, 0), (0, n_pad - forces.shape[1])))
@@ -787,14 +918,15 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     velocity = velocity_from_spectrum(V_full, n_fft, time[1] - time[0])
     time = time[0] + (time[1] - time[0]) * np.arange(n_fft)
     train_length = train_length if train_length is not None else getattr(passby, "train_length", None)
-    speed = speed if speed is not None else getattr(passby, "speed", None)
     t_v = passage_time(train_length, speed) if train_length and speed else None
     passage = levels + passage_time_correction_db(T, train_length, speed) if t_v else None
     from railvib import __version__
 
     inputs = {"ground": repr(ground), "fmin": fmin, "fmax": fmax, "reference": reference,
               "ground_frequency_step": ground_frequency_step,
-              "n_fft": int(n_fft), "component": component, "railvib_version": __version__}
+              "n_fft": int(n_fft), "component": component, "railvib_version": __version__,
+              "force_copies_before": copies[0], "force_copies_after": copies[1],
+              "loaded_sleepers": [float(sleeper_x[0]), float(sleeper_x[-1]), int(sleeper_x.size)]}
     return ReceiverResponse(frequency=f, receivers=pts, psd=psd, bands=bands, band_levels=levels,
                             band_levels_passage=passage, reference=reference, duration=T,
                             passage_time=t_v, time=time, velocity=velocity, mobility=Y, inputs=inputs)

@@ -193,14 +193,22 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     t1 = time.perf_counter()
     ground_options = {"load_radius": a.disc_radius} if a.disc_radius else None
     duration = a.record_duration
-    if duration is not None and duration < passby.time.size * (passby.time[1] - passby.time[0]):
-        duration = None  # the simulated record is already longer than asked
+    dt = passby.time[1] - passby.time[0]
+    record = passby.time.size * dt
+    copies = a.force_copies_before + a.force_copies_after
+    if copies and built.speed > 0:  # each copy adds the travel time over the copied block (hybrid.replicate_sleeper_forces)
+        n_block = int(np.count_nonzero(passby.valid_sleepers)) or passby.sleeper_positions.size
+        spacing = float(np.mean(np.diff(passby.sleeper_positions)))
+        record += copies * n_block * spacing / built.speed + 2 * dt
+    if duration is not None and duration < record:
+        duration = None  # the simulated record (with its copies) is already longer than asked
     with _ground_executor(workers) as pool:
         response = hybrid.receiver_response(
             passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
             reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
             duration=duration, ground_options=ground_options, executor=pool,
-            progress=_ground_progress() if progress else None, cache=cache)
+            progress=_ground_progress() if progress else None, cache=cache,
+            force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
     stages["ground_and_coupling"] = time.perf_counter() - t1
     judged = response.band_levels_passage if (a.passage_normalisation and
                                               response.band_levels_passage is not None) \

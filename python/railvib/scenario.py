@@ -61,7 +61,9 @@ other keys.
     ``criteria`` (list of :data:`CRITERIA`), ``iso2631_axis``,
     ``iso2631_multiplying_factor`` (number >= 1 or a key of
     :data:`railvib.criteria.ISO2631_MULTIPLYING_FACTORS`), ``fta_category``,
-    ``fta_events``.
+    ``fta_events``, ``force_copies_before`` / ``force_copies_after``
+    (lengthen the pass-by by copies of the valid sleepers' forces, delayed by
+    the travel time, thesis ch. 2.3.1; integers 0-100, default 0).
 ``[outputs]``
     ``csv``, ``data`` (``"npz"`` or ``"none"``), ``figures``, ``report``,
     ``time_histories`` (booleans except ``data``).
@@ -340,6 +342,10 @@ ANALYSIS_FIELDS = {
                                         doc="a number >= 1 or a named factor"),
     "fta_category": _choice(_FTA_CATEGORIES, default="category_2"),
     "fta_events": _choice(_FTA_EVENTS, default="frequent"),
+    "force_copies_before": _num("int", default=0, low=0, high=100,
+                                doc="copies of the valid sleepers' forces before them (thesis 2.3.1)"),
+    "force_copies_after": _num("int", default=0, low=0, high=100,
+                               doc="copies of the valid sleepers' forces after them (thesis 2.3.1)"),
 }
 
 OUTPUT_FIELDS = {
@@ -493,6 +499,8 @@ class AnalysisSpec:
     iso2631_multiplying_factor: float | str = 1.0
     fta_category: str = "category_2"
     fta_events: str = "frequent"
+    force_copies_before: int = 0
+    force_copies_after: int = 0
 
 
 @dataclass(frozen=True)
@@ -1058,8 +1066,15 @@ def _validate(data: dict, default_name: str) -> Scenario:
                             f"receiver {r.name!r} is on the track centre line, where the point "
                             f"loads of the axisymmetric ground model '{ground.model}' are singular: "
                             "move it off the centre line (y != 0) or set analysis.disc_radius (m)")
+    if train is not None and analysis is not None and train.speed == 0.0:
+        for key in ("force_copies_before", "force_copies_after"):
+            if getattr(analysis, key):
+                err.add(f"analysis.{key}", getattr(analysis, key),
+                        "copies of the sleeper forces are delayed by the travel time: they need "
+                        "train.speed > 0 (here 0 m/s); set it to 0")
     if err.errors:
-        raise ScenarioError(err.errors, source=f"scenario {tv.get('name') or default_name!r}")
+        name = tv.get("name")  # a bad or misspelt name must not garble the header
+        raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")
     return Scenario(name=tv["name"] if tv["name"] is not None else default_name,
                     description=tv["description"], train=train, track=track, roughness=roughness,
                     ground=ground, receivers=receivers, analysis=analysis, outputs=outputs)
