@@ -17,6 +17,9 @@ class DecayingWaveGround(GroundModel):
     def __init__(self, y0=1e-7, c=150.0):
         self.y0, self.c = y0, c
 
+    def __repr__(self):  # the GroundCache key
+        return f"DecayingWaveGround(y0={self.y0!r}, c={self.c!r})"
+
     def transfer_receptance(self, f, x, y, component="zz"):
         r = np.hypot(np.asarray(x, float), np.asarray(y, float))
         w = 2 * np.pi * np.asarray(f, float)[:, None]
@@ -164,3 +167,25 @@ def test_ground_cache_reuses_and_shares_results(tmp_path):
     hybrid.ground_mobilities(DecayingWaveGround(c=200.0), f, xs, [(5.0, 4.0)], cache=other)
     hybrid.ground_mobilities(ground, f, xs, [(5.0, 6.0)], cache=other)
     assert other.misses == 2
+
+
+def test_ground_cache_key_sees_whole_arrays_and_refuses_addresses():
+    from railvib.ground import bem25d, ground as preset_ground
+
+    f, x, y = np.array([10.0]), np.zeros(1), np.full(1, 4.0)
+    a = bem25d.halfspace(preset_ground("soft"), 0.1, 60.0)
+    nodes = a.mesh.nodes.copy()
+    nodes[600, 0] += 1e-9  # one interior node moved by a nanometre: numpy's repr would elide it
+    b = bem25d.Model(bem25d.Mesh(nodes, a.mesh.elements, a.mesh.domains, a.mesh.truncated_ends),
+                     a.materials, a.boundary_conditions, load_node=a.load_node)
+    assert "..." in repr(a)
+    assert hybrid.GroundCache.key(a, f, x, y, "zz", {}) != hybrid.GroundCache.key(b, f, x, y, "zz", {})
+    two = bem25d.layered(preset_ground("two_layer"), 0.25, 30.0)
+    assert hybrid.GroundCache.key(two, f, x, y, "zz", {}) == hybrid.GroundCache.key(
+        bem25d.layered(preset_ground("two_layer"), 0.25, 30.0), f, x, y, "zz", {})
+
+    class Anonymous(DecayingWaveGround):
+        __repr__ = object.__repr__
+
+    with pytest.raises(ValueError, match="memory address"):
+        hybrid.GroundCache.key(Anonymous(), f, x, y, "zz", {})

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -720,7 +721,8 @@ class GroundCache:
     """A cache of ground transfer receptances, in memory and optionally on disk.
 
     Keys are a SHA-256 of everything the receptances depend on: the ground
-    model's ``repr`` (frozen dataclasses print every parameter), the component,
+    model's ``repr`` (frozen dataclasses print every parameter; arrays are
+    printed whole and to full precision), the component,
     the ground options, the frequencies and the relative positions.  With a
     ``directory``, entries are also stored as ``<key>.npy`` files there, so
     that separate processes or machines sharing the folder (a parameter sweep
@@ -738,7 +740,14 @@ class GroundCache:
     @staticmethod
     def key(ground, f, x, y, component: str, options: dict) -> str:
         h = hashlib.sha256()
-        h.update(repr(ground).encode())
+        # Every array element in full precision: numpy's default repr elides
+        # long arrays ("...") and rounds, so two meshes could print alike.
+        with np.printoptions(threshold=sys.maxsize, floatmode="unique"):
+            token = repr(ground)
+        if " at 0x" in token:
+            raise ValueError(f"ground: its repr names an object by memory address ({token[:120]}...), "
+                             "so it cannot key a GroundCache; give it a repr that lists its parameters")
+        h.update(token.encode())
         h.update(component.encode())
         h.update(repr(sorted(options.items())).encode())
         for a in (f, x, y):

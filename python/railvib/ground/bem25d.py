@@ -670,13 +670,25 @@ def layered(layers, element_length: float, width: float, f_max: float | None = N
     n = mesh.nodes.shape[0]
     n_surf = flat_surface_mesh(el, w)[0].shape[0]
     mats = tuple(Layer(None, l.cp, l.cs, l.rho, l.loss_factor) for l in lh.layers)
-    top = lh.layers[0]
+    return Model(mesh, mats, BoundaryConditions.free(n), load_node=n_surf // 2, edge=edge,
+                 edge_speed=FundamentalModeSpeed(lh) if len(lh.layers) > 1 else None)
 
-    def speed(f, lh=lh, top=top):
-        c = float(lh.dispersion_curves([f], 1)[0, 0])
+
+@dataclass(frozen=True)
+class FundamentalModeSpeed:
+    """Edge-element wave speed of a layered ground: the phase speed of its
+    fundamental Rayleigh mode at f (the top layer's Rayleigh speed where the
+    mode is not found), with the damping of the top layer; m/s, complex.
+
+    A named object rather than a closure, so that the model's ``repr`` (the
+    key of :class:`railvib.hybrid.GroundCache`) says what it is.
+    """
+
+    ground: LayeredHalfspace
+
+    def __call__(self, f: float) -> complex:
+        top = self.ground.layers[0]
+        c = float(self.ground.dispersion_curves([f], 1)[0, 0])
         if not np.isfinite(c):
             c = rayleigh_speed(top.cp, top.cs)
         return c * np.sqrt(1.0 + 1j * top.loss_factor)
-
-    return Model(mesh, mats, BoundaryConditions.free(n), load_node=n_surf // 2, edge=edge,
-                 edge_speed=speed if len(lh.layers) > 1 else None)
