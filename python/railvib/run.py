@@ -202,7 +202,8 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
         record += copies * n_block * spacing / built.speed + 2 * dt
     if duration is not None and duration < record:
         duration = None  # the simulated record (with its copies) is already longer than asked
-    with _ground_executor(workers) as pool:
+    # A ground that uses every core itself (the 2.5D BE solver) runs in this process.
+    with _ground_executor(1 if built.ground.evaluates_in_parallel else workers) as pool:
         response = hybrid.receiver_response(
             passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
             reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,

@@ -18,6 +18,9 @@ pub enum RailvibError {
     /// An iteration (Newton, root search) did not converge.
     #[error("no convergence: {0}")]
     NoConvergence(String),
+    /// The operating system refused a resource (threads).
+    #[error("system: {0}")]
+    System(String),
 }
 
 pub type Result<T> = std::result::Result<T, RailvibError>;

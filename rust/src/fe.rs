@@ -243,7 +243,7 @@ impl Structure {
     /// vector `l` (both as sparse `(dof, weight)` lists, e.g. Hermite shape
     /// functions of a point on a beam).  Returns `[n_omega][n_response]`.
     ///
-    /// Frequencies are spread over the rayon pool; each solve is sequential.
+    /// Frequencies are spread over a pool of the call's own ([`crate::parallel`]); each solve is sequential.
     pub fn harmonic_response(
         &self,
         angular_frequencies: &[f64],
@@ -267,6 +267,7 @@ impl Structure {
         let pattern = to_sparse(n, &self.dynamic_stiffness_triplets(1.0, model))?;
         let symbolic = SymbolicLu::try_new(pattern.symbolic())
             .map_err(|e| RailvibError::Singular(format!("symbolic LU failed: {e:?}")))?;
+        crate::parallel::install(|| {
         angular_frequencies
             .par_iter()
             .map(|&omega| {
@@ -295,6 +296,7 @@ impl Structure {
                 Ok(out)
             })
             .collect()
+        })?
     }
 }
 

@@ -10,6 +10,7 @@
 
 pub mod error;
 pub mod fe;
+pub mod parallel;
 pub mod timedomain;
 pub mod track_fe;
 pub mod twisted;

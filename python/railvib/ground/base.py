@@ -86,6 +86,13 @@ class GroundModel(abc.ABC):
         """
 
     @property
+    def evaluates_in_parallel(self) -> bool:
+        """True when :meth:`transfer_receptance` already uses every core (the
+        Rust solvers); callers then evaluate it in one process rather than
+        spreading blocks of frequencies over a process pool."""
+        return False
+
+    @property
     def slowest_wave_speed(self) -> float | None:
         """A lower bound of the phase speed of the waves the model carries, m/s.
 

@@ -50,7 +50,8 @@ from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_point
 from railvib.ground.layered import Layer, LayeredHalfspace, rayleigh_speed
 
 __all__ = ["Mesh", "BoundaryConditions", "Model", "halfspace", "layered", "flat_surface_mesh",
-           "layered_mesh", "wavenumber_grid", "rectangular_load_spectrum", "NODES_PER_WAVELENGTH"]
+           "layered_mesh", "wavenumber_grid", "rectangular_load_spectrum", "NODES_PER_WAVELENGTH",
+           "max_element_length", "FundamentalModeSpeed"]
 
 #: the mesh rule: nodes per shortest shear wavelength (thesis eq. 4.1: element <= lambda/3)
 NODES_PER_WAVELENGTH = 6.0
@@ -354,6 +355,11 @@ class Model(GroundModel):
     # ------------------------------------------------------------ properties
 
     @property
+    def evaluates_in_parallel(self) -> bool:
+        """The (f, k_x) solves run on every core in the Rust core."""
+        return True
+
+    @property
     def slowest_shear_speed(self) -> float:
         """Smallest shear speed of the materials, m/s."""
         return min(m.cs for m in self.materials)
@@ -602,15 +608,21 @@ def rectangular_load_spectrum(length: float):
 # --------------------------------------------------------------------------
 
 
+def max_element_length(shear_speed: float, f_max: float) -> float:
+    """Longest element of the mesh rule, m: ``NODES_PER_WAVELENGTH`` nodes (of
+    the 3-node elements) per shear wavelength ``shear_speed / f_max`` (thesis eq. 4.1)."""
+    return v.positive("shear_speed", shear_speed) / v.positive("f_max", f_max) / (NODES_PER_WAVELENGTH / 2.0)
+
+
 def _check_rule(element_length, cs, f_max):
     if f_max is None:
         return
     fm = v.positive("f_max", f_max)
-    lam = cs / fm
-    if element_length > lam / (NODES_PER_WAVELENGTH / 2.0) * (1 + 1e-9):
+    limit = max_element_length(cs, fm)
+    if element_length > limit * (1 + 1e-9):
         v._fail("element_length", element_length,
-                f"must be <= {lam / (NODES_PER_WAVELENGTH / 2):.4g} m: {NODES_PER_WAVELENGTH:g} nodes "
-                f"per shortest shear wavelength {lam:.4g} m at f_max = {fm:g} Hz (thesis eq. 4.1)")
+                f"must be <= {limit:.4g} m: {NODES_PER_WAVELENGTH:g} nodes "
+                f"per shortest shear wavelength {cs / fm:.4g} m at f_max = {fm:g} Hz (thesis eq. 4.1)")
 
 
 def halfspace(layer: Layer, element_length: float, width: float, f_max: float | None = None,

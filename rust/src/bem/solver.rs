@@ -1244,14 +1244,16 @@ impl Model {
         }
         let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
         let per = self.problem.outputs.len() * 3 * self.problem.loads.len();
-        let results: Vec<Result<(Vec<C64>, Timing)>> = pairs
-            .par_iter()
-            .map(|&(i, j)| {
-                let mut t = Timing::default();
-                let r = self.solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
-                Ok((r, t))
-            })
-            .collect();
+        let results: Vec<Result<(Vec<C64>, Timing)>> = crate::parallel::install(|| {
+            pairs
+                .par_iter()
+                .map(|&(i, j)| {
+                    let mut t = Timing::default();
+                    let r = self.solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
+                    Ok((r, t))
+                })
+                .collect()
+        })?;
         let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
         let mut timing = Timing::default();
         for (&(i, j), r) in pairs.iter().zip(results) {

@@ -3,7 +3,7 @@
 
 use numpy::{Complex64, PyArray2, PyReadonlyArray1};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -39,6 +39,7 @@ impl From<CoreError> for PyErr {
             CoreError::InvalidInput { .. } => PyValueError::new_err(err.to_string()),
             CoreError::Singular(_) => SingularMatrixError::new_err(err.to_string()),
             CoreError::NoConvergence(_) => ConvergenceError::new_err(err.to_string()),
+            CoreError::System(_) => PyRuntimeError::new_err(err.to_string()),
         }
     }
 }
@@ -142,6 +143,10 @@ fn fe_track_layout(params: &Bound<'_, PyDict>) -> PyResult<(Vec<f64>, Vec<f64>)>
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
+    // Only the crate's own per-call pools run in parallel (see crate::parallel):
+    // faer's high-level routines would otherwise start rayon's global pool,
+    // which a forked child process cannot use.
+    faer::set_global_parallelism(faer::Par::Seq);
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("GRAVITY", crate::vehicle::GRAVITY)?;
     m.add("RailvibError", py.get_type::<RailvibError>())?;
