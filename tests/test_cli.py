@@ -369,3 +369,20 @@ def test_presets_lists_every_category(capsys):
         for name in names:
             assert name in out
     assert "soft_regular" in out and "two_layer" in out
+
+
+@pytest.mark.parametrize("error, words", [
+    (NotImplementedError("ground model 'x' is not available yet"), "not available: ground model 'x'"),
+    (RuntimeError("system: could not start 2 worker threads"), "error: system: could not start"),
+])
+def test_unfinished_models_and_runtime_errors_give_one_line(tmp_path, monkeypatch, capsys, error, words):
+    from railvib import run
+
+    def refuse(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(run, "run_scenario", refuse)
+    code = cli.main(["run", "--preset", "soft_regular", "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == cli.EXIT_FAILURE
+    assert err.startswith("railvib run: ") and words in err and "Traceback" not in err and err.count("\n") == 1

@@ -128,3 +128,20 @@ def test_run_with_force_copies():
     record = p.time.size * (p.time[1] - p.time[0])
     assert r.duration == pytest.approx(record + 2 * block / result.built.speed, abs=3e-4)
     assert np.all(np.isfinite(r.band_levels)) and r.overall_levels[0] > r.overall_levels[1]
+
+
+@pytest.mark.slow
+def test_bem25d_scenario_agrees_with_the_layered_one():
+    # The same scenario on the soft half-space, ground by the axisymmetric
+    # layered model and by the 2.5D BE model (elements at the mesh rule for
+    # fmax): band levels within 1.5 dB (the mesh rule's error grows towards
+    # fmax), overall levels within 0.5 dB.
+    text = SMALL.replace("fmax = 63.0", "fmax = 31.5").replace(
+        'criteria = ["iso2631_1989", "fta", "din4150", "vdv", "iso2631_wm"]', 'criteria = ["iso2631_1989"]')
+    layered = run.run_scenario(scenario.load_scenario(text), None, progress=False, workers=2)
+    bem = run.run_scenario(scenario.load_scenario(text.replace('preset = "soft"', 'preset = "soft"\nmodel = "bem25d"')),
+                           None, progress=False, workers=2)
+    assert type(bem.built.ground).__name__ == "Model"
+    diff = bem.response.band_levels - layered.response.band_levels
+    assert np.max(np.abs(diff)) < 1.5, diff
+    np.testing.assert_allclose(bem.response.overall_levels, layered.response.overall_levels, atol=0.5)

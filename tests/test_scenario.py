@@ -12,6 +12,7 @@ try:
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
+import numpy as np
 import pytest
 
 from railvib import presets, scenario as sc
@@ -189,10 +190,33 @@ def test_track_definition_missing_parts_is_one_message():
     assert msg.startswith("track: without track.preset") and "[track.rail]" in msg
 
 
-def test_bem25d_is_reported_at_build():
-    s = sc.load_scenario(BASE.replace('preset = "soft"', 'preset = "soft"\nmodel = "bem25d"'))
-    with pytest.raises(NotImplementedError, match="ground model 'bem25d' is not available yet"):
-        sc.build(s, train=False)
+def test_bem25d_ground_is_built_on_the_same_layers():
+    from railvib.ground import bem25d
+
+    s = sc.load_scenario(BASE.replace('preset = "soft"', 'preset = "soft"\nmodel = "bem25d"')
+                         + "\n[analysis]\nfmax = 40.0\n")
+    g = sc.build(s, train=False).ground
+    assert isinstance(g, bem25d.Model) and g.materials[0].cs == 120.0
+    # Mesh rule at the top of the 40 Hz band (44.67 Hz): 120 m/s / 44.67 Hz / 3 = 0.895 m,
+    # rounded down to 34 elements over the width of 2 (10 m + 5 m).
+    y = g.mesh.nodes[:, 0]
+    assert (y.min(), y.max()) == (-15.0, 15.0)
+    assert 2 * np.diff(np.unique(y)).max() == pytest.approx(30.0 / 34)
+    two = sc.load_scenario(BASE.replace('preset = "soft"', 'preset = "two_layer"\nmodel = "bem25d"\n'
+                                        'element_length = 0.5\nwidth = 40.0') + "\n[analysis]\nfmax = 40.0\n")
+    g2 = sc.build(two, train=False).ground
+    assert len(g2.materials) == 2 and g2.mesh.nodes[:, 0].max() == 20.0
+
+
+def test_bem25d_mesh_is_checked():
+    bem = BASE.replace('preset = "soft"', 'preset = "soft"\nmodel = "bem25d"\nwidth = 18.0\nelement_length = 1.0')
+    errs = errors_of(bem + "\n[analysis]\nfmax = 80.0\n")
+    assert len(errs) == 2
+    assert errs[0].startswith("ground.width = 18: the meshed surface") and "> 20 m" in errs[0]
+    assert errs[1].startswith("ground.element_length = 1: must be <= 0.4488 m: 6 nodes per shortest shear "
+                              "wavelength (1.346 m, thesis eq. 4.1) at 89.13 Hz, the top of the 80 Hz band")
+    msg = one_error(BASE.replace('preset = "soft"', 'preset = "soft"\nwidth = 30.0'))
+    assert msg == "ground.width = 30: only for ground.model = 'bem25d' (here 'layered')"
 
 
 def test_iso_multiplying_factor_by_name_or_number():

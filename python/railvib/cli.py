@@ -185,6 +185,12 @@ def main(argv: list[str] | None = None) -> int:
     except RailvibError as exc:
         print(f"{prog}: numerical failure: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILURE
+    except NotImplementedError as exc:  # a model or option this railvib does not have yet
+        print(f"{prog}: not available: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILURE
+    except RuntimeError as exc:  # e.g. an error raised by the Rust core
+        print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_FAILURE
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

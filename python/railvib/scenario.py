@@ -40,8 +40,14 @@ other keys.
     ``max_wavelength`` (m, truncation of the spectrum).
 ``[ground]`` *
     ``model`` = ``"layered"`` (default; the axisymmetric layered half-space)
-    or ``"bem25d"`` (reserved; :func:`build` reports that it is not available
-    yet); ``preset`` (:func:`railvib.ground.preset_names`, with
+    or ``"bem25d"`` (the same layers meshed by 2.5D boundary elements,
+    :mod:`railvib.ground.bem25d`: the flat surface, plus one line per layer
+    interface; ``element_length`` (default: the mesh rule, 6 nodes per
+    shortest shear wavelength) and ``width`` of the
+    meshed surface (default: 2 x (farthest receiver + 5 m)), m, the mesh rule
+    applying up to the top edge of the ``fmax`` band; much slower
+    than ``"layered"``: use it to check the layered model, or as the base of
+    the tunnel models to come); ``preset`` (:func:`railvib.ground.preset_names`, with
     ``upper_layer_thickness`` for ``"london_clay"``) or ``layers = [{thickness,
     cp, cs, rho, loss_factor}, ...]`` with the thickness of the last layer (the
     half-space) omitted.
@@ -116,8 +122,12 @@ TRAIN_PRESETS: Mapping[str, str] = {
 TRACK_PRESETS: Mapping[str, str] = {"convurt": "convurt_track"}
 #: Roughness presets ("none": smooth rail).
 ROUGHNESS_PRESETS: tuple[str, ...] = ("none", "iso3095", "ore_low", "ore_high")
-#: Ground models ("bem25d" is reserved for the 2.5D boundary-element solver).
+#: Ground models: the axisymmetric layered half-space, and the 2.5D boundary
+#: elements (railvib.ground.bem25d) on the same layers.
 GROUND_MODELS: tuple[str, ...] = ("layered", "bem25d")
+#: Surface beyond the farthest receiver on each side of a default 2.5D BE mesh, m
+#: (with edge elements a few metres suffice, railvib.ground.bem25d.halfspace).
+BEM_WIDTH_MARGIN = 5.0
 #: Ground models that are axisymmetric (point-load Green's function of r only).
 AXISYMMETRIC_MODELS: tuple[str, ...] = ("layered",)
 #: Criteria a scenario may ask for.
@@ -306,6 +316,10 @@ GROUND_FIELDS = {
     "model": _choice(GROUND_MODELS, default="layered"),
     "preset": Field("str", doc="a ground preset (railvib.ground.preset_names())"),
     "upper_layer_thickness": _pos("m", doc="only for the 'london_clay' preset"),
+    "element_length": _pos("m", doc="2.5D BE element length (model = 'bem25d'; default: "
+                           "the mesh rule at analysis.fmax)"),
+    "width": _pos("m", doc="2.5D BE meshed surface width (model = 'bem25d'; default: "
+                  "2 (farthest receiver + BEM_WIDTH_MARGIN))"),
 }
 GROUND_TABLES = ("layers",)
 LAYER_FIELDS = {
@@ -472,6 +486,8 @@ class GroundSpec:
     preset: str | None = None
     upper_layer_thickness: float | None = None
     layers: tuple[LayerSpec, ...] | None = None
+    element_length: float | None = None
+    width: float | None = None
 
 
 @dataclass(frozen=True)
@@ -904,6 +920,11 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         err.add("ground.upper_layer_thickness", vals["upper_layer_thickness"],
                 "only for ground.preset = 'london_clay'")
         ok = False
+    for key in ("element_length", "width"):
+        if vals[key] is not None and vals["model"] != "bem25d":
+            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' (here "
+                    f"{vals['model']!r})")
+            ok = False
     if (preset is None) == (layers_raw is None):
         if err.suggested & {"ground.preset", "ground.layers"}:
             pass  # a misspelt preset / layers key: reported already
@@ -951,7 +972,8 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
     if not ok:
         return None
     return GroundSpec(model=vals["model"], preset=preset,
-                      upper_layer_thickness=vals["upper_layer_thickness"], layers=layers)
+                      upper_layer_thickness=vals["upper_layer_thickness"], layers=layers,
+                      element_length=vals["element_length"], width=vals["width"])
 
 
 def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] | None:
@@ -1058,6 +1080,8 @@ def _validate(data: dict, default_name: str) -> Scenario:
     ground = _ground(data["ground"], err) if "ground" in data else None
     receivers = _receivers(data["receivers"], track_length, err) if "receivers" in data else None
     outputs = _outputs(data.get("outputs"), err)
+    if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
+        _check_bem_mesh(ground, receivers, analysis, err)
     if ground is not None and receivers is not None and analysis is not None:
         if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None:
             for i, r in enumerate(receivers):
@@ -1330,11 +1354,8 @@ def _build_layer(spec: LayerSpec):
     return Layer(spec.thickness, cp=spec.cp, cs=spec.cs, rho=spec.rho, loss_factor=spec.loss_factor)
 
 
-def _build_ground(spec: GroundSpec):
-    if spec.model == "bem25d":
-        raise NotImplementedError(
-            "ground.model = 'bem25d': ground model 'bem25d' is not available yet (the 2.5D "
-            "boundary-element solver, issue 6); use model = 'layered'")
+def _layered_ground(spec: GroundSpec):
+    """The layered half-space of a ground spec (preset or layers)."""
     from railvib import ground as gr
 
     if spec.preset is not None:
@@ -1343,6 +1364,60 @@ def _build_ground(spec: GroundSpec):
             options["upper_layer_thickness"] = spec.upper_layer_thickness
         return gr.ground(spec.preset, **options)
     return gr.LayeredHalfspace(tuple(_build_layer(layer) for layer in spec.layers))
+
+
+def _bem_top_frequency(analysis) -> float:
+    """The highest frequency the ground is evaluated at, Hz: the upper edge of
+    the top third-octave band of the analysis range."""
+    from railvib import spectra
+
+    return float(spectra.third_octave_bands(analysis.fmin, analysis.fmax).upper[-1])
+
+
+def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, float]:
+    """(element length, width) of the 2.5D BE surface mesh, m: as given, or the
+    mesh rule at ``fmax`` (bem25d.NODES_PER_WAVELENGTH nodes per shortest shear
+    wavelength) and the farthest receiver plus BEM_WIDTH_MARGIN on each side."""
+    from railvib.ground import bem25d
+
+    cs = min(layer.cs for layer in _layered_ground(spec).layers)
+    element = spec.element_length
+    if element is None:
+        element = bem25d.max_element_length(cs, fmax)
+    width = spec.width
+    if width is None:
+        width = 2.0 * (max(abs(r.y) for r in receivers) + BEM_WIDTH_MARGIN)
+    return element, width
+
+
+def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> None:
+    from railvib.ground import bem25d
+
+    f_top = _bem_top_frequency(analysis)
+    element, width = _bem_mesh_size(spec, receivers, f_top)
+    farthest = max(abs(r.y) for r in receivers)
+    if width / 2.0 <= farthest:
+        err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
+                f"receiver: > {2 * farthest:g} m (farthest receiver at y = {farthest:g} m), a few "
+                "metres more for the edge elements")
+    cs = min(layer.cs for layer in _layered_ground(spec).layers)
+    limit = bem25d.max_element_length(cs, f_top)
+    if element > limit * (1 + 1e-9):
+        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {bem25d.NODES_PER_WAVELENGTH:g} "
+                f"nodes per shortest shear wavelength ({cs / f_top:.4g} m, thesis eq. 4.1) at {f_top:.4g} Hz, "
+                f"the top of the {analysis.fmax:g} Hz band (analysis.fmax); refine it or lower analysis.fmax")
+
+
+def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
+    lh = _layered_ground(spec)
+    if spec.model != "bem25d":
+        return lh
+    from railvib.ground import bem25d
+
+    element, width = _bem_mesh_size(spec, receivers, fmax)
+    if len(lh.layers) == 1:
+        return bem25d.halfspace(lh, element, width, f_max=fmax)
+    return bem25d.layered(lh, element, width, f_max=fmax)
 
 
 def _build_train(spec: TrainSpec):
@@ -1407,15 +1482,13 @@ def build(scenario: Scenario, *, train: bool = True) -> BuiltScenario:
 
     Raises
     ------
-    NotImplementedError
-        For ``ground.model = "bem25d"`` (not available yet).
     RuntimeError
         If a needed library part (the train presets) is missing.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario "
                          "(from load_scenario or builtin_scenario)")
-    ground = _build_ground(scenario.ground)
+    ground = _build_ground(scenario.ground, scenario.receivers, _bem_top_frequency(scenario.analysis))
     return BuiltScenario(
         scenario=scenario,
         train=_build_train(scenario.train) if train else None,
