@@ -189,3 +189,42 @@ def test_ground_cache_key_sees_whole_arrays_and_refuses_addresses():
 
     with pytest.raises(ValueError, match="memory address"):
         hybrid.GroundCache.key(Anonymous(), f, x, y, "zz", {})
+
+
+def test_acceleration_and_weighted_overall_levels_of_a_harmonic_force():
+    # A whole number of 8 Hz cycles: all the energy sits at 8 Hz, where
+    # ISO 2631-2:2003 Wm is -4.74 dB (ISO 8041 parameters; -4.70 dB at the band
+    # centre 7.943 Hz, Table B.9) and DIN 4150-2 KB is 1 / sqrt(1 + (5.6 / 8)^2).
+    dt, n = 1e-3, 16384
+    f0 = round(8.0 * n * dt) / (n * dt)
+    pb = harmonic_passby(f0=f0, dt=dt, n=n)
+    pb.train_length, pb.speed = 20.0, 10.0
+    res = hybrid.receiver_response(pb, DecayingWaveGround(), [(0.0, 8.0)], fmin=2, fmax=50)
+    np.testing.assert_allclose(res.weighted_overall_levels("none"), res.overall_levels, atol=1e-10)
+    unweighted = res.overall_levels[0]
+    assert res.weighted_overall_levels("wm")[0] - unweighted == pytest.approx(-4.74, abs=0.03)
+    kb = -10 * np.log10(1 + (5.6 / f0) ** 2)
+    assert res.weighted_overall_levels("kb")[0] - unweighted == pytest.approx(kb, abs=0.03)
+    band = int(np.searchsorted(res.bands.upper, f0))
+    acc = res.band_acceleration_levels()
+    # L_a = L_v + 20 log10(2 pi f0) + 20 log10(1e-9 / 1e-6) in the band of f0.
+    expected = res.band_levels[0, band] + 20 * np.log10(2 * np.pi * f0) - 60.0
+    assert acc[0, band] == pytest.approx(expected, abs=0.02)
+    passage = 10 * np.log10(res.duration / 2.0)
+    np.testing.assert_allclose(res.band_acceleration_levels(passage=True), acc + passage)
+    np.testing.assert_allclose(res.weighted_overall_levels("wm", passage=True),
+                               res.weighted_overall_levels("wm") + passage)
+    with pytest.raises(ValueError, match="weighting"):
+        res.weighted_overall_levels("xx")
+
+
+def test_a_record_shorter_than_the_passage_is_flagged():
+    pb = harmonic_passby(n=2048)  # 2.05 s of forces
+    pb.train_length, pb.speed = 40.0, 10.0  # t_v = 4 s
+    with pytest.warns(UserWarning, match="less than the train's passage time t_v = 4 s"):
+        hybrid.receiver_response(pb, DecayingWaveGround(), [(0.0, 8.0)], fmin=10, fmax=100, duration=8.0)
+    pb.train_length = 15.0  # t_v = 1.5 s: no warning
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        hybrid.receiver_response(pb, DecayingWaveGround(), [(0.0, 8.0)], fmin=10, fmax=100)

@@ -96,6 +96,20 @@ def test_criteria_margins_against_the_standards_formulas(small_run):
         assert rec["criteria"]["iso2631_1989"]["margin_db"] == pytest.approx(iso[i], abs=0.01)
         assert rec["criteria"]["fta"]["margin_db"] == pytest.approx(fta[i], abs=0.01)
     assert iso[0] > iso[1] and fta[0] > fta[1]
+    # Wm on the same basis as the judged levels (normalised to t_v); the
+    # overall weighted levels below the unweighted ones.
+    from railvib import criteria
+
+    t_v = result.built.train.length / result.built.speed
+    aw = criteria.weighted_rms_from_psd(r.frequency, r.psd, "wm") * np.sqrt(r.duration / t_v)
+    for i, rec in enumerate(summary["receivers"]):
+        assert rec["criteria"]["iso2631_wm"]["value"] == pytest.approx(aw[i], rel=1e-9)
+        weighted = rec["overall_weighted_level_db"]
+        assert weighted["wm"] < rec["overall_level_db"] and weighted["kb"] < rec["overall_level_db"]
+        assert rec["overall_level_db"] == pytest.approx(
+            r.weighted_overall_levels("none", passage=True)[i], abs=1e-9)
+    header = (out / "receiver_levels.csv").read_text().splitlines()
+    assert any("acceleration_passage" in line for line in header[:3])
 
 
 def test_cli_run_and_errors(tmp_path, capsys):

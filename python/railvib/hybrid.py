@@ -41,8 +41,10 @@ mobilities ``Y`` ``(n_sleepers, n_f)`` for one receiver or
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import sys
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -613,6 +615,41 @@ class ReceiverResponse:
         with np.errstate(divide="ignore"):
             return 10.0 * np.log10(np.sum(10.0 ** (self.band_levels / 10.0), axis=-1))
 
+    def _passage_db(self, passage: bool) -> float:
+        """10 log10(T / t_v) when the passage-time basis is asked for and known, else 0 dB."""
+        if passage and self.passage_time:
+            return 10.0 * math.log10(self.duration / self.passage_time)
+        return 0.0
+
+    def band_acceleration_levels(self, reference: float = spectra.ACCELERATION_REF,
+                                 passage: bool = False) -> np.ndarray:
+        """Third-octave r.m.s. acceleration levels (n_r, n_bands), dB re ``reference``
+        (1e-6 m/s^2 default), over T or (``passage=True``) normalised to t_v."""
+        reference = v.positive("reference", reference)
+        return band_acceleration_levels(self.frequency, self.psd, self.bands, reference) + self._passage_db(passage)
+
+    def weighted_overall_levels(self, weighting: str = "wm", passage: bool = False) -> np.ndarray:
+        """Overall frequency-weighted r.m.s. velocity level per receiver, dB re ``reference``.
+
+        ``10 log10( integral |W(f)|^2 S_v(f) df / reference^2 )`` over the
+        analysis bands (as :attr:`overall_levels`, which is ``"none"``), with W an ISO 8041 weighting (``"wm"``: ISO 2631-2:2003
+        buildings, ``"wb"``, ...; a weighting is a linear filter, so it weights
+        velocity as it weights acceleration), ``"kb"`` (DIN 4150-2,
+        1 / sqrt(1 + (5.6 / f)^2)) or ``"none"``; over T or (``passage=True``)
+        normalised to t_v.
+        """
+        from railvib import criteria
+
+        f = self.frequency
+        if weighting == "none":
+            w2 = np.ones_like(f)
+        elif weighting == "kb":
+            w2 = np.abs(criteria.kb_weighting(f)) ** 2
+        else:
+            w2 = np.abs(criteria.frequency_weighting(f, weighting)) ** 2
+        mean_square = np.sum(spectra.band_power(f, w2 * self.psd, self.bands), axis=-1)
+        return spectra.db_power(mean_square, self.reference) + self._passage_db(passage)
+
 
 def _receiver_points(receivers) -> np.ndarray:
     pts = np.asarray(receivers, dtype=float)
@@ -892,6 +929,7 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     pts = _receiver_points(receivers)
     bands = spectra.third_octave_bands(fmin, fmax)
     T = record_duration(time)
+    simulated = T  # before any zero padding
     if duration is not None:
         duration = v.positive("duration", duration)
         if duration < T * (1 - 1e-9):
@@ -928,6 +966,11 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     time = time[0] + (time[1] - time[0]) * np.arange(n_fft)
     train_length = train_length if train_length is not None else getattr(passby, "train_length", None)
     t_v = passage_time(train_length, speed) if train_length and speed else None
+    if t_v and simulated < t_v * (1 - 1e-9):
+        warnings.warn(f"passby.time: the forces cover {simulated:.3g} s, less than the train's passage "
+                      f"time t_v = {t_v:.3g} s: the record misses part of the pass-by, and levels "
+                      "normalised to t_v are too low; simulate a longer track or add force copies",
+                      stacklevel=2)
     passage = levels + passage_time_correction_db(T, train_length, speed) if t_v else None
     from railvib import __version__
 

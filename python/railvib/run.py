@@ -13,8 +13,9 @@
 Files written to DIR:
 
 - ``receiver_levels.csv``: third-octave r.m.s. velocity levels per receiver
-  (dB re the scenario's reference), over the averaging time T and, if
-  normalised, over the passage time t_v (thesis ch. 5);
+  (dB re the scenario's reference) and acceleration levels (dB re 1e-6
+  m/s^2), over the averaging time T and, if normalised, over the passage
+  time t_v (thesis ch. 5);
 - ``receiver_psd.csv``: narrow-band velocity PSD per receiver, (m/s)^2/Hz;
 - ``criteria.csv``: the criterion curves in the same bands;
 - ``results.npz``: one self-describing data file: every array above, the
@@ -22,8 +23,9 @@ Files written to DIR:
   receiver, the sleeper forces and positions, the scenario as TOML text, and
   the railvib version (``numpy.load``);
 - ``passby.npz``: the pass-by, losslessly (:meth:`railvib.timedomain.PassBy.load`);
-- ``summary.json``: per receiver the overall levels, the band of maximum and
-  the criteria margins (positive = the criterion is exceeded by that many dB);
+- ``summary.json``: per receiver the overall levels (unweighted, Wm- and
+  KB-weighted velocity, acceleration), the band of maximum and the criteria
+  margins (positive = the criterion is exceeded by that many dB);
 - PNG figures: ``sleeper_forces.png`` (time history and third-octave spectrum
   of the sleeper forces), ``ground_mobility.png`` (transfer mobility from the
   sleeper nearest each receiver), ``receiver_levels.png`` (third-octave levels
@@ -67,7 +69,7 @@ def _stage(progress, message: str) -> None:
         print(f"railvib: {message}", file=sys.stderr, flush=True)
 
 
-def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, levels: np.ndarray | None = None,
+def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool = True,
                       iso2631_axis: str = "z", iso2631_multiplying_factor=1.0,
                       fta_category: str = "category_2", fta_events: str = "frequent") -> dict:
     """Criteria values and margins for every receiver of ``response``.
@@ -84,9 +86,10 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, levels: np.nd
         ``"iso2631_wm"`` (Wm-weighted r.m.s. acceleration, m/s^2, no limit),
         ``"din4150"`` (KB_Fmax from the velocity history, no limit applied here)
         and ``"vdv"`` (vibration dose value with Wb, m/s^1.75, over the record).
-    levels : array (n_r, n_bands), optional
-        The band levels to judge (default: the passage-time levels when
-        available, else the levels over T).
+    passage : bool
+        Judge the levels normalised to the passage time t_v (thesis ch. 5; the
+        default, when the response has t_v) or averaged over T.  The band
+        levels, the FTA level and the Wm-weighted value are all on that basis.
 
     Returns
     -------
@@ -94,8 +97,9 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, levels: np.nd
     "margins_db" per receiver where a limit exists, "description"}.
     """
     r = response
-    if levels is None:
-        levels = r.band_levels_passage if r.band_levels_passage is not None else r.band_levels
+    passage = passage and r.band_levels_passage is not None
+    levels = r.band_levels_passage if passage else r.band_levels
+    basis = "normalised to t_v" if passage else "over T"
     out = {}
     bands = r.bands
     for name in names:
@@ -127,7 +131,9 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, levels: np.nd
             }
         elif name == "iso2631_wm":
             aw = crit.weighted_rms_from_psd(r.frequency, r.psd, "wm", quantity="velocity")
-            out[name] = {"description": "ISO 2631-2:2003 Wm-weighted r.m.s. acceleration over T, m/s^2",
+            if passage:
+                aw = aw * np.sqrt(r.duration / r.passage_time)
+            out[name] = {"description": f"ISO 2631-2:2003 Wm-weighted r.m.s. acceleration {basis}, m/s^2",
                          "values": aw}
         elif name == "din4150":
             kb = np.array([float(np.max(crit.kb_fmax(r.time, vel))) for vel in r.velocity])
@@ -211,10 +217,8 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
             progress=_ground_progress() if progress else None, cache=cache,
             force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
     stages["ground_and_coupling"] = time.perf_counter() - t1
-    judged = response.band_levels_passage if (a.passage_normalisation and
-                                              response.band_levels_passage is not None) \
-        else response.band_levels
-    criteria = evaluate_criteria(response, a.criteria, levels=judged, iso2631_axis=a.iso2631_axis,
+    criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,
+                                 iso2631_axis=a.iso2631_axis,
                                  iso2631_multiplying_factor=a.iso2631_multiplying_factor,
                                  fta_category=a.fta_category, fta_events=a.fta_events)
     run = ScenarioRun(scenario=scenario, built=built, passby=passby, response=response,
@@ -236,18 +240,29 @@ def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str]:
     return r.band_levels, "averaged over T"
 
 
+#: Weightings of the overall weighted levels in summary.json
+#: (:meth:`railvib.hybrid.ReceiverResponse.weighted_overall_levels`).
+WEIGHTED_OVERALL = {"wm": "ISO 2631-2:2003 buildings", "kb": "DIN 4150-2 KB"}
+
+
 def _summary(run: ScenarioRun) -> dict:
     import railvib
 
     r = run.response
     levels, basis = _judged_levels(run)
+    passage = levels is r.band_levels_passage
+    weighted = {w: r.weighted_overall_levels(w, passage=passage) for w in WEIGHTED_OVERALL}
+    acceleration = r.band_acceleration_levels(passage=passage)
     receivers = []
     for i, name in enumerate(run.built.receiver_names):
         with np.errstate(divide="ignore"):
             overall = 10 * np.log10(np.sum(10 ** (levels[i] / 10)))
+            overall_acceleration = 10 * np.log10(np.sum(10 ** (acceleration[i] / 10)))
         entry = {
             "name": name, "x_m": r.receivers[i, 0], "y_m": r.receivers[i, 1],
             "overall_level_db": overall,
+            "overall_weighted_level_db": {w: weighted[w][i] for w in WEIGHTED_OVERALL},
+            "overall_acceleration_level_db": overall_acceleration,
             "band_of_maximum_hz": r.bands.nominal[int(np.argmax(levels[i]))],
             "maximum_band_level_db": float(np.max(levels[i])),
             "criteria": {},
@@ -271,7 +286,10 @@ def _summary(run: ScenarioRun) -> dict:
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "levels": {"quantity": "third-octave r.m.s. vertical velocity", "basis": basis,
                    "reference_m_per_s": r.reference, "averaging_time_s": r.duration,
-                   "passage_time_s": r.passage_time},
+                   "passage_time_s": r.passage_time,
+                   "weighted": "overall velocity level with the frequency weighting: "
+                               + ", ".join(f"{w} ({WEIGHTED_OVERALL[w]})" for w in WEIGHTED_OVERALL),
+                   "acceleration_reference_m_per_s2": spectra.ACCELERATION_REF},
         "criteria": {k: c["description"] for k, c in run.criteria.items()},
         "receivers": receivers,
         "stage_seconds": run.stage_seconds,
@@ -294,10 +312,16 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
                      ("upper_edge", "Hz", b.upper)]
         if outputs.csv:
+            acc_label = f"dB re {spectra.ACCELERATION_REF:g} m/s^2"
+            acceleration = [("over_T", r.band_acceleration_levels())]
+            if r.passage_time:
+                acceleration.append(("passage", r.band_acceleration_levels(passage=True)))
             write_csv(tmp / "receiver_levels.csv", band_cols + [
                 (f"{n}_{suffix}", ref_label, lv[i])
                 for suffix, lv in (("over_T", r.band_levels), ("passage", r.band_levels_passage))
-                if lv is not None for i, n in enumerate(names)])
+                if lv is not None for i, n in enumerate(names)] + [
+                (f"{n}_acceleration_{suffix}", acc_label, lv[i])
+                for suffix, lv in acceleration for i, n in enumerate(names)])
             write_csv(tmp / "receiver_psd.csv", [("frequency", "Hz", r.frequency)] + [
                 (n, "(m/s)^2/Hz", r.psd[i]) for i, n in enumerate(names)])
             crit_cols = [(k, ref_label, c["curve_db"]) for k, c in run.criteria.items() if "curve_db" in c]
