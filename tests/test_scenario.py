@@ -503,3 +503,8 @@ def test_bad_name_does_not_garble_the_header():
         with pytest.raises(sc.ScenarioError) as info:
             sc.load_scenario(line + BASE, name="my_case")
         assert str(info.value).startswith("scenario 'my_case':"), str(info.value)
+
+
+def test_a_list_key_given_one_string_says_a_list_is_wanted():
+    msg = one_error(BASE + "\n[analysis]\ncriteria = 'fta'\n")
+    assert msg.startswith("analysis.criteria = 'fta': must be a list of values from 'iso2631_1989'")

@@ -205,7 +205,9 @@ class Field:
                 "strs": "a list of strings"}[self.kind]
         parts = [kind]
         if self.choices is not None:
-            parts = ["one of " + ", ".join(_fmt(c) for c in self.choices)]
+            choices = ", ".join(_fmt(c) for c in self.choices)
+            parts = [f"a list of values from {choices}" if self.kind in ("strs", "numbers")
+                     else f"one of {choices}"]
         rng = _range_text(self)
         if rng:
             parts.append(rng)
