@@ -105,6 +105,7 @@ def test_bad_input_is_named():
         (dict(speed=10.0, copies_after=-1), "copies_after"),
         (dict(speed=10.0, copies_before=1.5), "copies_before"),
         (dict(speed=10.0, copies_after=101), "copies_after"),
+        (dict(speed=10.0, copies_after="two"), "copies_after = 'two': must be an integer from 0 to 100"),
         (dict(speed=10.0, block=[0, 2, 3]), "consecutive"),
         (dict(speed=10.0, block=np.ones(4, bool)), "mask"),
     ]

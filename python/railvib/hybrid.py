@@ -148,14 +148,18 @@ def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
     return f, F
 
 
-def _copies(name: str, value) -> int:
-    if isinstance(value, bool) or int(value) != value or not 0 <= value <= MAX_FORCE_COPIES:
-        raise ValueError(f"{name} = {value!r}: must be an integer from 0 to {MAX_FORCE_COPIES}")
-    return int(value)
-
-
 #: Largest number of copies on either side accepted by :func:`replicate_sleeper_forces`.
 MAX_FORCE_COPIES = 100
+
+
+def _copies(name: str, value) -> int:
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and 0 <= value <= MAX_FORCE_COPIES
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{name} = {value!r}: must be an integer from 0 to {MAX_FORCE_COPIES}")
+    return int(value)
 
 
 def replicate_sleeper_forces(time, forces, sleeper_x, speed: float, copies_after: int = 1,
@@ -632,11 +636,11 @@ class ReceiverResponse:
         """Overall frequency-weighted r.m.s. velocity level per receiver, dB re ``reference``.
 
         ``10 log10( integral |W(f)|^2 S_v(f) df / reference^2 )`` over the
-        analysis bands (as :attr:`overall_levels`, which is ``"none"``), with W an ISO 8041 weighting (``"wm"``: ISO 2631-2:2003
+        analysis bands, with W an ISO 8041 weighting (``"wm"``: ISO 2631-2:2003
         buildings, ``"wb"``, ...; a weighting is a linear filter, so it weights
         velocity as it weights acceleration), ``"kb"`` (DIN 4150-2,
-        1 / sqrt(1 + (5.6 / f)^2)) or ``"none"``; over T or (``passage=True``)
-        normalised to t_v.
+        1 / sqrt(1 + (5.6 / f)^2)) or ``"none"`` (:attr:`overall_levels`);
+        over T or (``passage=True``) normalised to t_v.
         """
         from railvib import criteria
 
@@ -899,9 +903,10 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     force_copies_before, force_copies_after : int
         Lengthen the pass-by by copies of the sleeper forces, delayed by the
         travel time (:func:`replicate_sleeper_forces`, thesis ch. 2.3.1): the
-        block copied is the pass-by's ``valid_sleepers`` (all sleepers if it
-        has none), and only the block and its copies load the ground.  Default
-        0 and 0: the simulated sleepers as they are.
+        block copied is the pass-by's ``valid_sleepers`` (all sleepers when
+        the pass-by has no such attribute; an error when none is valid), and
+        only the block and its copies load the ground.  Needs the speed.
+        Default 0 and 0: the simulated sleepers as they are.
 
     The receiver PSD is the rank-1 form |sum_i F_i Y_i|^2 / T (exact for one
     realisation, :func:`receiver_psd`), averaged over the record length T.

@@ -202,7 +202,9 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     dt = passby.time[1] - passby.time[0]
     record = passby.time.size * dt
     copies = a.force_copies_before + a.force_copies_after
-    if copies and built.speed > 0:  # each copy adds the travel time over the copied block (hybrid.replicate_sleeper_forces)
+    if copies and built.speed > 0:
+        # Each copy adds the travel time over the copied block (the valid
+        # sleepers; hybrid.replicate_sleeper_forces), within a time step.
         n_block = int(np.count_nonzero(passby.valid_sleepers)) or passby.sleeper_positions.size
         spacing = float(np.mean(np.diff(passby.sleeper_positions)))
         record += copies * n_block * spacing / built.speed + 2 * dt

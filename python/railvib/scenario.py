@@ -99,6 +99,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
         _toml = None  # type: ignore[assignment]
 
 from railvib.criteria import ISO2631_MULTIPLYING_FACTORS, fta_criteria
+from railvib.hybrid import MAX_FORCE_COPIES
 
 __all__ = [
     "ScenarioError", "Scenario", "TrainSpec", "CarSpec", "TrackSpec", "RailSpec", "PadSpec",
@@ -358,9 +359,9 @@ ANALYSIS_FIELDS = {
                                         doc="a number >= 1 or a named factor"),
     "fta_category": _choice(_FTA_CATEGORIES, default="category_2"),
     "fta_events": _choice(_FTA_EVENTS, default="frequent"),
-    "force_copies_before": _num("int", default=0, low=0, high=100,
+    "force_copies_before": _num("int", default=0, low=0, high=MAX_FORCE_COPIES,
                                 doc="copies of the valid sleepers' forces before them (thesis 2.3.1)"),
-    "force_copies_after": _num("int", default=0, low=0, high=100,
+    "force_copies_after": _num("int", default=0, low=0, high=MAX_FORCE_COPIES,
                                doc="copies of the valid sleepers' forces after them (thesis 2.3.1)"),
 }
 
