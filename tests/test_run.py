@@ -60,7 +60,7 @@ def test_run_writes_every_output(small_run):
         assert scenario.load_scenario(str(data["scenario_toml"])) == result.scenario
         np.testing.assert_allclose(data["band_levels"], result.response.band_levels)
     html = (out / "report.html").read_text()
-    assert "receiver_levels.png" in html and "[train]" in html
+    assert "receiver_levels.png" in html and "[train]" in html and "WM-weighted (dB)" in html
 
 
 def test_run_levels_are_consistent(small_run):
@@ -123,13 +123,17 @@ def test_cli_run_and_errors(tmp_path, capsys):
     assert "no_such_case" in capsys.readouterr().err
 
 
-def test_run_with_force_copies():
+def test_run_with_force_copies(tmp_path):
     # 140 m of track leaves a block of valid sleepers in the middle; one copy on
     # each side triples the loaded track and lengthens the record by two block
-    # travel times.
+    # travel times.  The report refers to the loaded sleepers.
     text = (SMALL.replace("track_length = 80.0", "track_length = 140.0").replace("x = 40.0", "x = 70.0")
             + "force_copies_before = 1\nforce_copies_after = 1\n")
-    result = run.run_scenario(scenario.load_scenario(text), None, progress=False, workers=1)
+    result = run.run_scenario(scenario.load_scenario(text), tmp_path / "out", progress=False, workers=1)
+    with np.load(tmp_path / "out" / "results.npz") as data:
+        loaded = data["loaded_sleeper_positions"]
+        np.testing.assert_array_equal(loaded, result.response.sleeper_positions)
+        assert np.all(np.abs(loaded[data["nearest_sleeper"]] - 70.0) < 1.0)
     p, r = result.passby, result.response
     n_block = int(np.count_nonzero(p.valid_sleepers))
     assert n_block > 10

@@ -595,6 +595,9 @@ class ReceiverResponse:
         of ``psd``.
     mobility : (n_r, n_sleepers, n_f) m/s/N
         The transfer mobilities used (sleeper -> receiver).
+    sleeper_positions : (n_sleepers,) m
+        Where the sleepers of ``mobility`` are: the pass-by's, or with force
+        copies the copied block and its copies.
     inputs : dict
         What produced the result (ground description, ranges, reference, version).
     """
@@ -611,6 +614,7 @@ class ReceiverResponse:
     time: np.ndarray
     velocity: np.ndarray
     mobility: np.ndarray
+    sleeper_positions: np.ndarray
     inputs: dict
 
     @property
@@ -986,4 +990,5 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
               "loaded_sleepers": [float(sleeper_x[0]), float(sleeper_x[-1]), int(sleeper_x.size)]}
     return ReceiverResponse(frequency=f, receivers=pts, psd=psd, bands=bands, band_levels=levels,
                             band_levels_passage=passage, reference=reference, duration=T,
-                            passage_time=t_v, time=time, velocity=velocity, mobility=Y, inputs=inputs)
+                            passage_time=t_v, time=time, velocity=velocity, mobility=Y,
+                            sleeper_positions=sleeper_x, inputs=inputs)

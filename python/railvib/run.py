@@ -20,7 +20,9 @@ Files written to DIR:
 - ``criteria.csv``: the criterion curves in the same bands;
 - ``results.npz``: one self-describing data file: every array above, the
   velocity histories, the transfer mobility from the sleeper nearest each
-  receiver, the sleeper forces and positions, the scenario as TOML text, and
+  receiver (an index into ``loaded_sleeper_positions``, the sleepers that load
+  the ground: with force copies more than were simulated), the simulated
+  sleeper forces and positions, the scenario as TOML text, and
   the railvib version (``numpy.load``);
 - ``passby.npz``: the pass-by, losslessly (:meth:`railvib.timedomain.PassBy.load`);
 - ``summary.json``: per receiver the overall levels (unweighted, Wm- and
@@ -341,6 +343,7 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
                 nearest_sleeper=nearest, nearest_sleeper_mobility=r.mobility[np.arange(len(names)), nearest],
+                loaded_sleeper_positions=r.sleeper_positions,
                 sleeper_force=run.passby.sleeper_force_total,
                 sleeper_positions=run.passby.sleeper_positions,
                 receiver_names=np.array(names), scenario_toml=np.array(run.scenario.to_toml()),
@@ -359,8 +362,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
 
 
 def _nearest_sleepers(run: ScenarioRun) -> np.ndarray:
-    """Index of the sleeper nearest each receiver."""
-    xs = run.passby.sleeper_positions
+    """Index (in the response's mobility array) of the loaded sleeper nearest each receiver."""
+    xs = run.response.sleeper_positions
     return np.array([int(np.argmin(np.hypot(xs - x, y))) for x, y in run.response.receivers])
 
 
@@ -377,7 +380,7 @@ def _write_figures(run: ScenarioRun, tmp: Path, levels, basis: str, ref_label: s
     fig.savefig(tmp / "sleeper_force_bands.png", dpi=110)
     nearest = _nearest_sleepers(run)
     fig = plots.mobility(r.frequency, {f"{n}: from sleeper at x = "
-                                       f"{run.passby.sleeper_positions[k]:.2f} m": r.mobility[i, k]
+                                       f"{r.sleeper_positions[k]:.2f} m": r.mobility[i, k]
                                        for i, (n, k) in enumerate(zip(names, nearest))},
                          title="Ground transfer mobility (vertical)")
     fig.savefig(tmp / "ground_mobility.png", dpi=110)
@@ -399,7 +402,8 @@ def _html(summary: dict, figures: bool = True) -> str:
                             if c.get("margin_db") is not None)
         rows.append(f"<tr><td>{html.escape(rec['name'])}</td><td>{rec['x_m']:.2f}</td>"
                     f"<td>{rec['y_m']:.2f}</td><td>{rec['overall_level_db']:.1f}</td>"
-                    f"<td>{rec['band_of_maximum_hz']:g}</td><td>{html.escape(margins)}</td></tr>")
+                    + "".join(f"<td>{rec['overall_weighted_level_db'][w]:.1f}</td>" for w in WEIGHTED_OVERALL)
+                    + f"<td>{rec['band_of_maximum_hz']:g}</td><td>{html.escape(margins)}</td></tr>")
     lv = summary["levels"]
     figures = "".join(f'<figure><img src="{name}" alt="{name}"><figcaption>{cap}</figcaption></figure>'
                       for name, cap in (("receiver_levels.png", "Receiver third-octave levels and criteria"),
@@ -409,6 +413,7 @@ def _html(summary: dict, figures: bool = True) -> str:
                       ) if figures else ""
     crit_list = "".join(f"<li><b>{html.escape(k)}</b>: {html.escape(d)}</li>"
                         for k, d in summary["criteria"].items())
+    weighted_heads = "".join(f"<th>{w.upper()}-weighted (dB)</th>" for w in WEIGHTED_OVERALL)
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>railvib: {html.escape(summary['scenario'])}</title>
 <style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}table{{border-collapse:collapse}}
@@ -418,7 +423,7 @@ pre{{background:#f4f4f4;padding:1em;overflow:auto}}</style></head><body>
 <p>railvib {html.escape(summary['railvib_version'])}, {html.escape(summary['created_utc'])}.
 Levels: {html.escape(lv['quantity'])}, dB re {lv['reference_m_per_s']:g} m/s, {html.escape(lv['basis'])}
 (T = {lv['averaging_time_s']:.2f} s{', t_v = %.2f s' % lv['passage_time_s'] if lv['passage_time_s'] else ''}).</p>
-<table><tr><th>receiver</th><th>x (m)</th><th>y (m)</th><th>overall (dB)</th><th>max band (Hz)</th>
+<table><tr><th>receiver</th><th>x (m)</th><th>y (m)</th><th>overall (dB)</th>{weighted_heads}<th>max band (Hz)</th>
 <th>criteria margins (+ = exceeded)</th></tr>{''.join(rows)}</table>
 <ul>{crit_list}</ul>
 {figures}
