@@ -56,6 +56,14 @@ def test_terminal_line_is_rewritten_in_place():
     assert len(second.rstrip("\n")) >= len(first)  # padded over the longer line
 
 
+def test_no_estimate_within_the_first_second():
+    out, clock = io.StringIO(), FakeClock()
+    line = ProgressLine("fast", stream=out, clock=clock)
+    clock.now += 0.2
+    line(0.5)
+    assert out.getvalue() == "fast:  50.0 %, 0.2 s\n"
+
+
 def test_step_is_validated():
     with pytest.raises(ValueError, match="step"):
         ProgressLine("x", step=0.0)

@@ -3,7 +3,7 @@
 On a terminal the line is rewritten in place; written to a file or a pipe
 (a batch job's log, a cluster's output file) it prints one line at each
 ``step`` of the work instead, so a log stays readable.  Each line gives the
-elapsed time and, once some work is done, an estimate of the time left.
+elapsed time and, once a second has passed, an estimate of the time left.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class ProgressLine:
         if detail:
             text += f" ({detail})"
         text += f", {elapsed:.1f} s"
-        if not done and fraction > 0.0:
+        if not done and fraction > 0.0 and elapsed >= 1.0:  # no estimate for a stage that is over in a blink
             text += f", about {elapsed * (1.0 - fraction) / fraction:.0f} s left"
         if self.interactive:
             # Pad so a shorter line fully overwrites a longer one.
