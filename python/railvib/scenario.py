@@ -41,13 +41,12 @@ other keys.
 ``[ground]`` *
     ``model`` = ``"layered"`` (default; the axisymmetric layered half-space)
     or ``"bem25d"`` (the same layers meshed by 2.5D boundary elements,
-    :mod:`railvib.ground.bem25d`: the flat surface, plus one line per layer
-    interface; ``element_length`` (default: the mesh rule, 6 nodes per
-    shortest shear wavelength) and ``width`` of the
-    meshed surface (default: 2 x (farthest receiver + 5 m)), m, the mesh rule
-    applying up to the top edge of the ``fmax`` band; much slower
-    than ``"layered"``: use it to check the layered model, or as the base of
-    the tunnel models to come); ``preset`` (:func:`railvib.ground.preset_names`, with
+    :mod:`railvib.ground.bem25d`: the flat surface plus one line per layer
+    interface, with ``element_length`` in m, default the mesh rule of 6 nodes
+    per shortest shear wavelength at the top edge of the ``fmax`` band, and
+    ``width`` of the meshed surface in m, default 2 x (farthest receiver +
+    5 m); much slower than ``"layered"``: a check of the layered model, and
+    the base of the tunnel models to come); ``preset`` (:func:`railvib.ground.preset_names`, with
     ``upper_layer_thickness`` for ``"london_clay"``) or ``layers = [{thickness,
     cp, cs, rho, loss_factor}, ...]`` with the thickness of the last layer (the
     half-space) omitted.
@@ -320,7 +319,7 @@ GROUND_FIELDS = {
     "preset": Field("str", doc="a ground preset (railvib.ground.preset_names())"),
     "upper_layer_thickness": _pos("m", doc="only for the 'london_clay' preset"),
     "element_length": _pos("m", doc="2.5D BE element length (model = 'bem25d'; default: "
-                           "the mesh rule at analysis.fmax)"),
+                           "the mesh rule at the top edge of the analysis.fmax band)"),
     "width": _pos("m", doc="2.5D BE meshed surface width (model = 'bem25d'; default: "
                   "2 (farthest receiver + BEM_WIDTH_MARGIN))"),
 }
@@ -1097,8 +1096,8 @@ def _validate(data: dict, default_name: str) -> Scenario:
         for key in ("force_copies_before", "force_copies_after"):
             if getattr(analysis, key):
                 err.add(f"analysis.{key}", getattr(analysis, key),
-                        "copies of the sleeper forces are delayed by the travel time: they need "
-                        "train.speed > 0 (here 0 m/s); set it to 0")
+                        "copies of the sleeper forces are delayed by the travel time, so they need "
+                        f"train.speed > 0 (here 0 m/s): give a speed or set analysis.{key} = 0")
     if err.errors:
         name = tv.get("name")  # a bad or misspelt name must not garble the header
         raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")
