@@ -268,34 +268,34 @@ impl Structure {
         let symbolic = SymbolicLu::try_new(pattern.symbolic())
             .map_err(|e| RailvibError::Singular(format!("symbolic LU failed: {e:?}")))?;
         crate::parallel::install(|| {
-        angular_frequencies
-            .par_iter()
-            .map(|&omega| {
-                let d = to_sparse(n, &self.dynamic_stiffness_triplets(omega, model))?;
-                let lu = Lu::try_new_with_symbolic(symbolic.clone(), d.as_ref()).map_err(|e| {
-                    RailvibError::Singular(format!(
-                        "dynamic stiffness at {:.6} Hz could not be factorised: {e:?}",
-                        omega / (2.0 * std::f64::consts::PI)
-                    ))
-                })?;
-                let mut rhs = Mat::<Complex64>::zeros(n, 1);
-                for &(dof, weight) in load {
-                    rhs[(dof, 0)] += Complex64::new(weight, 0.0);
-                }
-                lu.solve_in_place(rhs.as_mut());
-                let out: Vec<Complex64> = responses
-                    .iter()
-                    .map(|r| r.iter().map(|&(dof, wgt)| rhs[(dof, 0)] * wgt).sum())
-                    .collect();
-                if out.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
-                    return Err(RailvibError::Singular(format!(
-                        "non-finite response at {:.6} Hz (singular dynamic stiffness, e.g. an undamped resonance)",
-                        omega / (2.0 * std::f64::consts::PI)
-                    )));
-                }
-                Ok(out)
-            })
-            .collect()
+            angular_frequencies
+                .par_iter()
+                .map(|&omega| {
+                    let d = to_sparse(n, &self.dynamic_stiffness_triplets(omega, model))?;
+                    let lu = Lu::try_new_with_symbolic(symbolic.clone(), d.as_ref()).map_err(|e| {
+                        RailvibError::Singular(format!(
+                            "dynamic stiffness at {:.6} Hz could not be factorised: {e:?}",
+                            omega / (2.0 * std::f64::consts::PI)
+                        ))
+                    })?;
+                    let mut rhs = Mat::<Complex64>::zeros(n, 1);
+                    for &(dof, weight) in load {
+                        rhs[(dof, 0)] += Complex64::new(weight, 0.0);
+                    }
+                    lu.solve_in_place(rhs.as_mut());
+                    let out: Vec<Complex64> = responses
+                        .iter()
+                        .map(|r| r.iter().map(|&(dof, wgt)| rhs[(dof, 0)] * wgt).sum())
+                        .collect();
+                    if out.iter().any(|z| !(z.re.is_finite() && z.im.is_finite())) {
+                        return Err(RailvibError::Singular(format!(
+                            "non-finite response at {:.6} Hz (singular dynamic stiffness, e.g. an undamped resonance)",
+                            omega / (2.0 * std::f64::consts::PI)
+                        )));
+                    }
+                    Ok(out)
+                })
+                .collect()
         })?
     }
 }
