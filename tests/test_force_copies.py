@@ -120,3 +120,17 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="speed"):
         hybrid.receiver_response(pb, DecayingWaveGround(), [(0.0, 5.0)], fmin=5, fmax=100,
                                  force_copies_after=1)
+
+
+def test_copied_record_duration_is_the_length_of_the_copied_record():
+    t = np.arange(1000) * 1e-3
+    x = np.arange(12) * SPACING
+    mask = np.zeros(12, bool)
+    mask[2:9] = True
+    pb = SimpleNamespace(time=t, sleeper_force=moving_pulses(t, x, 13.9), sleeper_positions=x,
+                         valid_sleepers=mask)
+    for before, after in ((0, 0), (1, 0), (2, 3)):
+        t2, _, _ = hybrid.replicate_sleeper_forces(t, pb.sleeper_force, x, 13.9, copies_after=after,
+                                                   copies_before=before, block=mask)
+        assert hybrid.copied_record_duration(pb, 13.9, before, after) == pytest.approx(
+            hybrid.record_duration(t2), rel=1e-12)

@@ -62,6 +62,7 @@ __all__ = [
     "cross_spectral_matrix",
     "averaged_cross_spectral_matrix",
     "replicate_sleeper_forces",
+    "copied_record_duration",
     "receiver_spectrum",
     "receiver_psd",
     "receiver_velocity",
@@ -216,6 +217,37 @@ def replicate_sleeper_forces(time, forces, sleeper_x, speed: float, copies_after
     speed = v.positive("speed", speed)
     after = _copies("copies_after", copies_after)
     before = _copies("copies_before", copies_before)
+    index, length = _copy_block(xs, block)
+    xb = xs[index]
+    delay = length / speed  # s between one copy and the next
+    n_copies = 1 + before + after
+    # Whole samples before and after the record, so that the block itself
+    # keeps its simulated samples (a whole-step shift).
+    n_before, n_after = _copy_samples(before, after, delay, dt)
+    n_new = t.size + n_before + n_after
+    fb = x[index]
+    if n_copies == 1:
+        return t.copy(), fb.copy(), xb.copy()
+    n_fft = 1 << int(np.ceil(np.log2(n_new)))  # room for every shift, no wrap-around
+    w = 2.0 * np.pi * np.fft.rfftfreq(n_fft, dt)
+    spectrum = sfft.rfft(fb, n_fft, axis=-1)
+    out = np.empty((n_copies * index.size, n_new))
+    for k in range(n_copies):  # copy k: (k - before) block lengths along, as many delays later
+        shift = n_before * dt + (k - before) * delay  # >= 0, s after the new record's start
+        shifted = sfft.irfft(spectrum * np.exp(-1j * w * shift), n_fft, axis=-1)
+        out[k * index.size:(k + 1) * index.size] = shifted[:, :n_new]
+    positions = np.concatenate([xb + (k - before) * length for k in range(n_copies)])
+    new_time = t[0] + dt * (np.arange(n_new) - n_before)
+    return new_time, out, positions
+
+
+def _copy_samples(before: int, after: int, delay: float, dt: float) -> tuple[int, int]:
+    """Whole time steps that copies add before and after a record (copies ``delay`` s apart)."""
+    return int(np.ceil(before * delay / dt - 1e-9)), int(np.ceil(after * delay / dt - 1e-9))
+
+
+def _copy_block(xs: np.ndarray, block) -> tuple[np.ndarray, float]:
+    """Indices of the copied block (validated: consecutive, evenly spaced) and its length, m."""
     if block is not None and not isinstance(block, slice):
         block = np.asarray(block)
         if block.dtype == bool and block.shape != xs.shape:
@@ -237,27 +269,31 @@ def replicate_sleeper_forces(time, forces, sleeper_x, speed: float, copies_after
         spacing = float(np.min(np.abs(np.diff(xs))))
     else:
         raise ValueError("sleeper_x: one sleeper gives no block length; give at least two sleepers")
-    length = spacing * index.size
-    delay = length / speed  # s between one copy and the next
-    n_copies = 1 + before + after
-    # Whole samples before and after the record, so that the block itself
-    # keeps its simulated samples (a whole-step shift).
-    n_before = int(np.ceil(before * delay / dt - 1e-9))
-    n_new = t.size + n_before + int(np.ceil(after * delay / dt - 1e-9))
-    fb = x[index]
-    if n_copies == 1:
-        return t.copy(), fb.copy(), xb.copy()
-    n_fft = 1 << int(np.ceil(np.log2(n_new)))  # room for every shift, no wrap-around
-    w = 2.0 * np.pi * np.fft.rfftfreq(n_fft, dt)
-    spectrum = sfft.rfft(fb, n_fft, axis=-1)
-    out = np.empty((n_copies * index.size, n_new))
-    for k in range(n_copies):  # copy k: (k - before) block lengths along, as many delays later
-        shift = n_before * dt + (k - before) * delay  # >= 0, s after the new record's start
-        shifted = sfft.irfft(spectrum * np.exp(-1j * w * shift), n_fft, axis=-1)
-        out[k * index.size:(k + 1) * index.size] = shifted[:, :n_new]
-    positions = np.concatenate([xb + (k - before) * length for k in range(n_copies)])
-    new_time = t[0] + dt * (np.arange(n_new) - n_before)
-    return new_time, out, positions
+    return index, spacing * index.size
+
+
+def _passby_block(passby):
+    """The block that force copies copy: the pass-by's ``valid_sleepers`` (None,
+    all sleepers, when it has no such attribute); an error when none is valid."""
+    valid = getattr(passby, "valid_sleepers", None)
+    if valid is not None and not np.any(valid):
+        raise ValueError("force_copies: the pass-by has no valid sleepers to copy (every sleeper is "
+                         "too near a rail end or the start); simulate a longer track")
+    return None if valid is None else np.asarray(valid, dtype=bool)
+
+
+def copied_record_duration(passby, speed: float, force_copies_before: int = 0,
+                           force_copies_after: int = 0) -> float:
+    """Record length T, s, of the forces :func:`receiver_response` couples for
+    these force copies, before any zero padding (the simulated record when both are 0)."""
+    t, dt = _uniform_time(passby.time)
+    before = _copies("force_copies_before", force_copies_before)
+    after = _copies("force_copies_after", force_copies_after)
+    if not (before or after):
+        return t.size * dt
+    speed = v.positive("speed", speed)
+    _, length = _copy_block(v.array("passby.sleeper_positions", passby.sleeper_positions), _passby_block(passby))
+    return (t.size + sum(_copy_samples(before, after, length / speed, dt))) * dt
 
 
 def one_sided_weights(n_f: int, n_fft: int | None = None) -> np.ndarray:
@@ -928,11 +964,7 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     if any(copies):
         if not speed:
             raise ValueError(f"speed = {speed!r}: copies of the sleeper forces need the train speed (> 0 m/s)")
-        valid = getattr(passby, "valid_sleepers", None)
-        if valid is not None and not np.any(valid):
-            raise ValueError("force_copies: the pass-by has no valid sleepers to copy (every sleeper is "
-                             "too near a rail end or the start); simulate a longer track")
-        block = None if valid is None else np.asarray(valid, dtype=bool)
+        block = _passby_block(passby)
         time, forces, sleeper_x = replicate_sleeper_forces(time, forces, sleeper_x, speed, copies_after=copies[1],
                                                            copies_before=copies[0], block=block)
     pts = _receiver_points(receivers)

@@ -201,16 +201,8 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     t1 = time.perf_counter()
     ground_options = {"load_radius": a.disc_radius} if a.disc_radius else None
     duration = a.record_duration
-    dt = passby.time[1] - passby.time[0]
-    record = passby.time.size * dt
-    copies = a.force_copies_before + a.force_copies_after
-    if copies and built.speed > 0:
-        # Each copy adds the travel time over the copied block (the valid
-        # sleepers; hybrid.replicate_sleeper_forces), within a time step.
-        n_block = int(np.count_nonzero(passby.valid_sleepers)) or passby.sleeper_positions.size
-        spacing = float(np.mean(np.diff(passby.sleeper_positions)))
-        record += copies * n_block * spacing / built.speed + 2 * dt
-    if duration is not None and duration < record:
+    if duration is not None and duration < hybrid.copied_record_duration(
+            passby, built.speed, a.force_copies_before, a.force_copies_after):
         duration = None  # the simulated record (with its copies) is already longer than asked
     # A ground that uses every core itself (the 2.5D BE solver) runs in this process.
     with _ground_executor(1 if built.ground.evaluates_in_parallel else workers) as pool:
@@ -237,11 +229,12 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     return run
 
 
-def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str]:
+def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str, bool]:
+    """The band levels the criteria judge, their basis in words, and whether it is t_v."""
     r = run.response
     if run.scenario.analysis.passage_normalisation and r.band_levels_passage is not None:
-        return r.band_levels_passage, "normalised to the passage time t_v"
-    return r.band_levels, "averaged over T"
+        return r.band_levels_passage, "normalised to the passage time t_v", True
+    return r.band_levels, "averaged over T", False
 
 
 #: Weightings of the overall weighted levels in summary.json
@@ -253,8 +246,7 @@ def _summary(run: ScenarioRun) -> dict:
     import railvib
 
     r = run.response
-    levels, basis = _judged_levels(run)
-    passage = levels is r.band_levels_passage
+    levels, basis, passage = _judged_levels(run)
     weighted = {w: r.weighted_overall_levels(w, passage=passage) for w in WEIGHTED_OVERALL}
     acceleration = r.band_acceleration_levels(passage=passage)
     receivers = []
@@ -308,7 +300,7 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
     out = _out_path(out_dir)
     r = run.response
     names = run.built.receiver_names
-    levels, basis = _judged_levels(run)
+    levels, basis, _ = _judged_levels(run)
     ref_label = f"dB re {r.reference:g} m/s"
     outputs = run.scenario.outputs
     with atomic_folder(out) as tmp:

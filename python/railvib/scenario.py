@@ -1376,10 +1376,11 @@ def _bem_top_frequency(analysis) -> float:
     return float(spectra.third_octave_bands(analysis.fmin, analysis.fmax).upper[-1])
 
 
-def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, float]:
+def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, float, float]:
     """(element length, width) of the 2.5D BE surface mesh, m: as given, or the
     mesh rule at ``fmax`` (bem25d.NODES_PER_WAVELENGTH nodes per shortest shear
-    wavelength) and the farthest receiver plus BEM_WIDTH_MARGIN on each side."""
+    wavelength) and the farthest receiver plus BEM_WIDTH_MARGIN on each side;
+    and the shortest shear speed of the layers, m/s."""
     from railvib.ground import bem25d
 
     cs = min(layer.cs for layer in _layered_ground(spec).layers)
@@ -1389,20 +1390,19 @@ def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, flo
     width = spec.width
     if width is None:
         width = 2.0 * (max(abs(r.y) for r in receivers) + BEM_WIDTH_MARGIN)
-    return element, width
+    return element, width, cs
 
 
 def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> None:
     from railvib.ground import bem25d
 
     f_top = _bem_top_frequency(analysis)
-    element, width = _bem_mesh_size(spec, receivers, f_top)
+    element, width, cs = _bem_mesh_size(spec, receivers, f_top)
     farthest = max(abs(r.y) for r in receivers)
     if width / 2.0 <= farthest:
         err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
                 f"receiver: > {2 * farthest:g} m (farthest receiver at y = {farthest:g} m), a few "
                 "metres more for the edge elements")
-    cs = min(layer.cs for layer in _layered_ground(spec).layers)
     limit = bem25d.max_element_length(cs, f_top)
     if element > limit * (1 + 1e-9):
         err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {bem25d.NODES_PER_WAVELENGTH:g} "
@@ -1416,7 +1416,7 @@ def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
         return lh
     from railvib.ground import bem25d
 
-    element, width = _bem_mesh_size(spec, receivers, fmax)
+    element, width, _ = _bem_mesh_size(spec, receivers, fmax)
     if len(lh.layers) == 1:
         return bem25d.halfspace(lh, element, width, f_max=fmax)
     return bem25d.layered(lh, element, width, f_max=fmax)
