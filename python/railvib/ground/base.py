@@ -1,7 +1,9 @@
 """The interface every ground model of railvib implements.
 
 The coupling code of the hybrid method (track forces -> ground -> receiver)
-uses only :meth:`GroundModel.transfer_receptance`, so the analytical layered
+uses only :meth:`GroundModel.transfer_receptance` (and
+:meth:`GroundModel.transfer_mobility`, defined from it here for every model),
+so the analytical layered
 half-space (:class:`railvib.ground.LayeredHalfspace`) and the 2.5D
 boundary-element solvers are interchangeable.
 
@@ -60,8 +62,9 @@ def surface_points(x, y) -> tuple[np.ndarray, np.ndarray]:
 class GroundModel(abc.ABC):
     """A ground model: transfer receptances from a surface point load.
 
-    Subclasses implement :meth:`transfer_receptance`.  They may accept further
-    keyword arguments (load size, numerical accuracy) with defaults.
+    Subclasses implement :meth:`transfer_receptance`; :meth:`transfer_mobility`
+    follows from it.  They may accept further keyword arguments (load size,
+    numerical accuracy) with defaults.
     """
 
     @abc.abstractmethod
@@ -84,6 +87,24 @@ class GroundModel(abc.ABC):
         ndarray, complex, shape (n_f, n_points)
             Displacement per unit force, m/N, time dependence exp(+i omega t).
         """
+
+    def transfer_mobility(self, f, x, y, component: str = "zz", **options) -> np.ndarray:
+        """Surface transfer mobility ``1j omega`` times :meth:`transfer_receptance`.
+
+        The same arguments as :meth:`transfer_receptance`, including the
+        model's own keyword ``options`` (passed on unchanged).
+
+        Returns
+        -------
+        ndarray, complex, shape (n_f, n_points)
+            Velocity per unit force, m/s/N, time dependence exp(+i omega t).
+        """
+        freq = v.frequencies("f", f)
+        omega = 2.0 * np.pi * freq[:, None]
+        out = self.transfer_receptance(freq, x, y, component, **options)
+        if isinstance(out, tuple):  # (receptance, extras) when an option asks for extras
+            return (1j * omega * out[0],) + out[1:]
+        return 1j * omega * out
 
     @property
     def evaluates_in_parallel(self) -> bool:

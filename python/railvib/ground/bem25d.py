@@ -563,11 +563,6 @@ class Model(GroundModel):
             return out, info
         return out
 
-    def transfer_mobility(self, f, x, y, component: str = "zz", **kw):
-        """Transfer mobility 1j omega * receptance, m/s/N."""
-        freq = v.frequencies("f", f)
-        return 1j * 2 * np.pi * freq[:, None] * self.transfer_receptance(freq, x, y, component, **kw)
-
     def dispersion_map(self, f, k=None, y: float = 0.0, component: str = "zz"):
         """Frequency-wavenumber map ``U(f, k_x)`` of the surface response at y (default the load node).
 
