@@ -304,13 +304,18 @@ def test_builtin_regular_and_joint_differ_only_by_joint():
                                    track=dataclasses.replace(b.track, joint=None)) == a
 
 
-def test_build_train_needs_the_train_presets():
-    s = sc.builtin_scenario("soft_regular")
-    if hasattr(presets, "test_train_3car"):
-        assert sc.build(s).train is not None
-    else:
-        with pytest.raises(RuntimeError, match="railvib.presets.test_train_3car"):
-            sc.build(s)
+def test_every_train_preset_builds_its_train():
+    from railvib.vehicle import Train
+
+    for name, func in sc.TRAIN_PRESETS.items():
+        s = sc.load_scenario(BASE.replace('preset = "test_3car"', f'preset = "{name}"'))
+        train = sc.build(s).train
+        assert isinstance(train, Train) and train == getattr(presets, func)(), name
+    # The thesis trains: 2 motor cars + 1 trailer (28710 + 18940 + 28710 kg) and the
+    # 7-car CONVURT train (4 motor cars, 3 trailers).
+    assert sc.build(sc.builtin_scenario("soft_regular")).train.total_mass == 76360.0
+    assert sc.build(sc.load_scenario(BASE.replace("test_3car", "convurt"))).train.total_mass == (
+        4 * 28710.0 + 3 * 18940.0)
 
 
 def test_list_presets():
@@ -425,7 +430,9 @@ def test_full_scenario_round_trip():
     # the dict form is plain data, and TOML of it parses to the same dict
     d = s.to_dict()
     assert tomllib.loads(text) == d
-    built = sc.build(s, train=False)
+    built = sc.build(s)
+    assert [c.wheelset.mass for c in built.train.cars] == [1200.0, 1200.0]
+    assert built.train.cars[0].primary.stiffness == 1.2e6
     assert built.track.pad.rigid and built.track.support.stiffness == 5e7
     assert built.joint.shape == "angled" and built.ground.layers[0].thickness == 2.5
     assert built.roughness.name == "measured" and built.roughness.level.size == 4

@@ -27,7 +27,7 @@ ONE_CAR = V.Train((V.convurt_car("motor"),))
 
 def _car_wheel_load(car: V.Car) -> float:
     """Static load of one wheel on one rail of a two-rail track, from the car data, N."""
-    frame = car.bogie_mass - 2 * car.wheelset.mass
+    frame = car.bogie_frame_mass
     return 0.5 * G * (car.body_mass / 4 + frame / 2 + car.wheelset.mass)
 
 

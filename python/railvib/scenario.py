@@ -21,8 +21,19 @@ other keys.
 
 ``[train]`` *
     ``speed`` * (m/s, >= 0) and either ``preset`` (:data:`TRAIN_PRESETS`) or
-    ``cars`` = list of car tables (``[[train.cars]]``) with the keys of
-    :data:`CAR_FIELDS`.
+    ``cars`` = list of car tables (``[[train.cars]]``, the first car leading)
+    with the keys of :data:`CAR_FIELDS`: ``length``, ``bogie_spacing``,
+    ``axle_spacing`` (m), ``body_mass`` (car body without the bogies, kg),
+    ``bogie_frame_mass`` (one bogie frame without its two wheelsets, kg),
+    ``wheelset_mass`` (one wheelset, kg) and ``wheel_radius`` (m), all
+    required; ``body_pitch_inertia``, ``bogie_pitch_inertia`` (one frame),
+    ``primary_stiffness`` / ``primary_damping`` (one wheelset),
+    ``secondary_stiffness`` / ``secondary_damping`` (one bogie),
+    ``bump_stop_clearance`` with ``bump_stop_stiffness`` (one bogie) and
+    ``name``, each with the default its description states (the assumptions
+    of the thesis train, :data:`railvib.vehicle.CAR_TABLE_DEFAULTS`).  Each
+    key is the :class:`railvib.vehicle.Car` quantity of the same name
+    (:func:`railvib.vehicle.car_from_table`).
 ``[track]`` (default: ``preset = "convurt"``)
     ``preset`` (:data:`TRACK_PRESETS`; the default unless component tables are
     given), or a definition from scratch: the tables ``[track.rail]``,
@@ -99,6 +110,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from railvib.criteria import ISO2631_MULTIPLYING_FACTORS, fta_criteria
 from railvib.hybrid import MAX_FORCE_COPIES
+from railvib.vehicle import CAR_KEYS_NAMED_OTHERWISE, CAR_TABLE_DEFAULTS, car_from_table, car_key_hint
 
 __all__ = [
     "ScenarioError", "Scenario", "TrainSpec", "CarSpec", "TrackSpec", "RailSpec", "PadSpec",
@@ -258,21 +270,40 @@ TRAIN_FIELDS = {
 }
 TRAIN_TABLES = ("cars",)
 
-#: Keys of one car of a train definition ([[train.cars]]).
+
+def _car_doc(key: str, text: str) -> str:
+    """A car key's description with its default (railvib.vehicle.CAR_TABLE_DEFAULTS)."""
+    return f"{text}; default {CAR_TABLE_DEFAULTS[key]}" if key in CAR_TABLE_DEFAULTS else text
+
+
+#: Keys of one car of a train definition ([[train.cars]]); each is the
+#: railvib.vehicle.Car quantity of the same name (railvib.vehicle.car_from_table).
 CAR_FIELDS = {
     "length": _pos("m", True, "car length over couplers"),
     "bogie_spacing": _pos("m", True, "distance between the bogie centres"),
-    "axle_spacing": _pos("m", True, "distance between the axles of a bogie"),
-    "body_mass": _pos("kg", True, "car body mass"),
-    "body_pitch_inertia": _pos("kg m^2", doc="car body pitch inertia"),
-    "bogie_frame_mass": _pos("kg", True, "mass of one bogie frame (without wheelsets)"),
-    "bogie_pitch_inertia": _pos("kg m^2", doc="bogie frame pitch inertia"),
-    "wheelset_mass": _pos("kg", True, "mass of one wheelset"),
-    "wheel_radius": _pos("m", True, "wheel rolling radius"),
-    "primary_stiffness": _pos("N/m", doc="primary suspension stiffness per axle"),
-    "primary_damping": _nonneg("N s/m", doc="primary suspension damping per axle"),
-    "secondary_stiffness": _pos("N/m", doc="secondary suspension stiffness per bogie"),
-    "secondary_damping": _nonneg("N s/m", doc="secondary suspension damping per bogie"),
+    "axle_spacing": _pos("m", True, "distance between the two axles of a bogie"),
+    "body_mass": _pos("kg", True, "car body mass without the bogies"),
+    "body_pitch_inertia": _pos("kg m^2", doc=_car_doc(
+        "body_pitch_inertia", "car body pitch inertia about its centre")),
+    "bogie_frame_mass": _pos("kg", True, "mass of one bogie frame without its two wheelsets"),
+    "bogie_pitch_inertia": _pos("kg m^2", doc=_car_doc(
+        "bogie_pitch_inertia", "pitch inertia of one bogie frame (wheelsets not included)")),
+    "wheelset_mass": _pos("kg", True, "mass of one whole wheelset"),
+    "wheel_radius": _pos("m", True, "wheel rolling radius (railvib.vehicle.Car.wheelset.radius)"),
+    "primary_stiffness": _pos("N/m", doc=_car_doc(
+        "primary_stiffness", "primary suspension stiffness of one wheelset (both axle boxes)")),
+    "primary_damping": _nonneg("N s/m", doc=_car_doc(
+        "primary_damping", "primary suspension damping of one wheelset (both axle boxes)")),
+    "secondary_stiffness": _pos("N/m", doc=_car_doc(
+        "secondary_stiffness", "secondary suspension stiffness of one bogie (both sides)")),
+    "secondary_damping": _nonneg("N s/m", doc=_car_doc(
+        "secondary_damping", "secondary suspension damping of one bogie (both sides)")),
+    "bump_stop_clearance": _nonneg("m", doc=_car_doc(
+        "bump_stop_clearance", "free compression of the secondary bump stop of one bogie "
+        "beyond the static position")),
+    "bump_stop_stiffness": _pos("N/m", doc=_car_doc(
+        "bump_stop_stiffness", "stiffness of the secondary bump stop of one bogie in contact")),
+    "name": Field("str", doc=_car_doc("name", "label of the car, e.g. 'motor'")),
 }
 
 TRACK_FIELDS = {
@@ -380,7 +411,8 @@ OUTPUT_FIELDS = {
 
 @dataclass(frozen=True)
 class CarSpec:
-    """One car of a train definition (see :data:`CAR_FIELDS`; None = model default)."""
+    """One car of a train definition (see :data:`CAR_FIELDS`; None = the default
+    :data:`railvib.vehicle.CAR_TABLE_DEFAULTS` states)."""
 
     length: float
     bogie_spacing: float
@@ -395,6 +427,9 @@ class CarSpec:
     primary_damping: float | None = None
     secondary_stiffness: float | None = None
     secondary_damping: float | None = None
+    bump_stop_clearance: float | None = None
+    bump_stop_stiffness: float | None = None
+    name: str | None = None
 
 
 @dataclass(frozen=True)
@@ -763,8 +798,9 @@ def _train(raw, err: _Collector) -> TrainSpec | None:
             return None
         cars = []
         for i, car in enumerate(cars_raw):
-            cv = _check_table(f"train.cars[{i}]", car, CAR_FIELDS, err)
-            if _ok(cv):
+            cv = _check_table(f"train.cars[{i}]", _not_car_keys(f"train.cars[{i}]", car, err),
+                              CAR_FIELDS, err)
+            if _ok(cv) and _car_is_buildable(f"train.cars[{i}]", cv, err):
                 cars.append(CarSpec(**cv))
         if len(cars) != len(cars_raw):
             return None
@@ -772,6 +808,29 @@ def _train(raw, err: _Collector) -> TrainSpec | None:
     if not _ok(vals):
         return None
     return TrainSpec(speed=vals["speed"], preset=vals["preset"], cars=cars)
+
+
+def _not_car_keys(path: str, car, err: _Collector):
+    """The car table without the keys that name a quantity the table calls
+    otherwise (railvib.vehicle.CAR_KEYS_NAMED_OTHERWISE), each reported with
+    the key to give instead."""
+    if not isinstance(car, dict):
+        return car
+    for key in sorted(set(car) & set(CAR_KEYS_NAMED_OTHERWISE)):
+        err.add(f"{path}.{key}", _NOVALUE, "unknown key" + car_key_hint(key, CAR_FIELDS))
+    return {k: val for k, val in car.items() if k not in CAR_KEYS_NAMED_OTHERWISE}
+
+
+def _car_is_buildable(path: str, values: dict, err: _Collector) -> bool:
+    """Whether the checked values of a car table make a railvib.vehicle.Car
+    (the relations between keys: the wheelbase in the length, a bump stop given
+    whole); the reason is recorded under the car's key path if not."""
+    try:
+        car_from_table(values)
+    except ValueError as exc:
+        _physics_error(path, exc, err)
+        return False
+    return True
 
 
 _TRACK_COMPONENTS = {"rail": (RAIL_FIELDS, RailSpec), "pad": (PAD_FIELDS, PadSpec),
@@ -1423,26 +1482,11 @@ def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
 
 
 def _build_train(spec: TrainSpec):
-    from railvib import presets
+    from railvib import presets, vehicle
 
     if spec.preset is not None:
-        func_name = TRAIN_PRESETS[spec.preset]
-        func = getattr(presets, func_name, None)
-        if func is None:
-            raise RuntimeError(
-                f"train.preset = {spec.preset!r} needs railvib.presets.{func_name}(), which this "
-                "railvib does not have yet (the train model of the time-domain engine, issue 4)")
-        return func()
-    from railvib import vehicle
-
-    factory = getattr(vehicle, "train_from_cars", None)
-    if factory is None:
-        raise RuntimeError(
-            "train.cars: a train defined car by car needs railvib.vehicle.train_from_cars(cars), "
-            "which this railvib does not have yet (the train model of the time-domain engine, "
-            "issue 4); use train.preset meanwhile")
-    return factory([{k: v for k, v in dataclasses.asdict(car).items() if v is not None}
-                    for car in spec.cars])
+        return getattr(presets, TRAIN_PRESETS[spec.preset])()
+    return vehicle.train_from_cars([dataclasses.asdict(car) for car in spec.cars])
 
 
 @dataclass(frozen=True)
@@ -1481,11 +1525,6 @@ def build(scenario: Scenario, *, train: bool = True) -> BuiltScenario:
 
     ``train=False`` skips the train (for the parts of a run that do not need
     the time-domain model; ``BuiltScenario.train`` is then None).
-
-    Raises
-    ------
-    RuntimeError
-        If a needed library part (the train presets) is missing.
     """
     if not isinstance(scenario, Scenario):
         raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario "

@@ -1,7 +1,8 @@
 """Vehicle: wheel inputs and wheel mobilities (thesis ch. 3.2.1, eqs. 3.17-3.20).
 
-This module holds the wheel as seen from one wheel/rail contact.  The
-multi-body train (car bodies, bogies, suspensions) will be added here later.
+This module holds the wheel as seen from one wheel/rail contact, and the
+multi-body train of the time-domain engine (:class:`Car`, :class:`Train`; a
+train from car tables of plain numbers: :func:`train_from_cars`).
 
 Sign convention
 ---------------
@@ -30,8 +31,12 @@ wheelset and converts with :meth:`Wheelset.wheel`.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
+import re
 from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -327,7 +332,7 @@ def convurt_wheel(car: str = "motor") -> Wheel:
 
 
 # ---------------------------------------------------------------------------
-# Multi-body train (vertical plane) for the time-domain engine (issue 4)
+# Multi-body train (vertical plane) for the time-domain engine
 # ---------------------------------------------------------------------------
 #
 # Each car: a car body (bounce, pitch) on two bogie frames (bounce, pitch),
@@ -342,7 +347,10 @@ def convurt_wheel(car: str = "motor") -> Wheel:
 GRAVITY: float = _core.GRAVITY
 
 __all__ += ["GRAVITY", "Suspension", "BumpStop", "Car", "Train",
-            "convurt_car", "convurt_train", "test_train_3car"]
+            "DEFAULT_PRIMARY", "DEFAULT_SECONDARY", "DEFAULT_BOGIE_FRAME_LENGTH",
+            "CAR_TABLE_REQUIRED", "CAR_TABLE_DEFAULTS", "CAR_TABLE_KEYS",
+            "uniform_beam_pitch_inertia", "car_from_table", "train_from_cars",
+            "convurt_car_table", "convurt_car", "convurt_train", "test_train_3car"]
 
 
 @dataclass(frozen=True)
@@ -392,38 +400,55 @@ class BumpStop:
 class Car:
     """One rail vehicle: body on two two-axle bogies (whole car, both sides).
 
+    The model (vertical plane): the car body (bounce, pitch) rests on the two
+    bogie frames (bounce, pitch) through the secondary suspension, one per
+    bogie at the bogie centre; each frame rests on its two wheelsets (bounce)
+    through the primary suspension, one per wheelset at the axle.  The
+    wheelsets are bodies of their own: neither the bogie frame's mass nor its
+    pitch inertia includes them.
+
+    Each quantity has one name here and in a scenario's car table
+    (``[[train.cars]]``, :func:`car_from_table`): the table key is the
+    attribute path with ``_`` for ``.`` (``primary.stiffness`` is
+    ``primary_stiffness``), except the wheelset's ``radius``, which the table
+    calls ``wheel_radius``.
+
     Parameters
     ----------
     length : float
-        Length over couplers, m (sets the spacing of consecutive cars).
+        Length over couplers, m (> 0; sets the spacing of consecutive cars).
     body_mass : float
-        Car body (tare) mass without the bogies, kg.
+        Car body (tare) mass without the bogies, kg (> 0).
     body_pitch_inertia : float
-        Body pitch moment of inertia about its centre, kg m^2.
-    bogie_mass : float
-        Mass of one complete bogie, wheelsets included, kg.
+        Body pitch moment of inertia about its centre, kg m^2 (> 0).
+    bogie_frame_mass : float
+        Mass of one bogie frame, without its two wheelsets, kg (> 0).  The
+        mass of the complete bogie is :attr:`bogie_mass_with_wheelsets`.
     bogie_pitch_inertia : float
-        Pitch moment of inertia of one bogie frame, kg m^2.
+        Pitch moment of inertia of one bogie frame about its centre (wheelsets
+        not included), kg m^2 (> 0).
     wheelset : Wheelset
-        The wheelsets (radius, mass).
+        The wheelsets (``radius``: wheel rolling radius, m; ``mass``: mass of
+        one whole wheelset, kg).
     bogie_spacing : float
-        Distance between the bogie centres, m.
+        Distance between the bogie centres, m (> axle_spacing).
     axle_spacing : float
-        Distance between the two axles of a bogie, m.
+        Distance between the two axles of a bogie, m (> 0; the wheelbase
+        bogie_spacing + axle_spacing must fit in the length).
     primary : Suspension
-        Primary suspension per wheelset (both axle boxes together).
+        Primary suspension of one wheelset (both axle boxes together).
     secondary : Suspension
-        Secondary suspension per bogie (both sides together).
+        Secondary suspension of one bogie (both sides together).
     bump_stop : BumpStop or None
-        Optional secondary bump stop (per bogie).
+        Optional secondary bump stop of one bogie (default: none).
     name : str
-        Label, e.g. "motor" or "trailer".
+        Label, e.g. "motor" or "trailer" (default "").
     """
 
     length: float
     body_mass: float
     body_pitch_inertia: float
-    bogie_mass: float
+    bogie_frame_mass: float
     bogie_pitch_inertia: float
     wheelset: Wheelset
     bogie_spacing: float
@@ -437,7 +462,7 @@ class Car:
         v.positive("length", self.length)
         v.positive("body_mass", self.body_mass)
         v.positive("body_pitch_inertia", self.body_pitch_inertia)
-        v.positive("bogie_mass", self.bogie_mass)
+        v.positive("bogie_frame_mass", self.bogie_frame_mass)
         v.positive("bogie_pitch_inertia", self.bogie_pitch_inertia)
         if not isinstance(self.wheelset, Wheelset):
             raise ValueError(f"wheelset = {self.wheelset!r}: must be a railvib.vehicle.Wheelset")
@@ -448,25 +473,24 @@ class Car:
                 raise ValueError(f"{name} = {getattr(self, name)!r}: must be a railvib.vehicle.Suspension")
         if self.bump_stop is not None and not isinstance(self.bump_stop, BumpStop):
             raise ValueError(f"bump_stop = {self.bump_stop!r}: must be a railvib.vehicle.BumpStop or None")
+        if not isinstance(self.name, str):
+            raise ValueError(f"name = {self.name!r}: must be a string")
         if self.axle_spacing >= self.bogie_spacing:
             raise ValueError(f"axle_spacing = {self.axle_spacing!r}: must be < bogie_spacing = "
                              f"{self.bogie_spacing!r}")
         if self.bogie_spacing + self.axle_spacing > self.length:
             raise ValueError(f"bogie_spacing + axle_spacing = {self.bogie_spacing + self.axle_spacing!r}: "
                              f"the wheelbase must fit in the car length = {self.length!r}")
-        if self.bogie_frame_mass <= 0.0:
-            raise ValueError(f"bogie_mass = {self.bogie_mass!r}: must exceed the mass of its two "
-                             f"wheelsets ({2 * self.wheelset.mass!r} kg)")
 
     @property
-    def bogie_frame_mass(self) -> float:
-        """Bogie frame mass (bogie without its two wheelsets), kg."""
-        return self.bogie_mass - 2.0 * self.wheelset.mass
+    def bogie_mass_with_wheelsets(self) -> float:
+        """Mass of one complete bogie: its frame and its two wheelsets, kg."""
+        return self.bogie_frame_mass + 2.0 * self.wheelset.mass
 
     @property
     def total_mass(self) -> float:
-        """Body + 2 bogies (wheelsets included), kg."""
-        return self.body_mass + 2.0 * self.bogie_mass
+        """Body + 2 complete bogies (frames and wheelsets), kg."""
+        return self.body_mass + 2.0 * self.bogie_mass_with_wheelsets
 
     @property
     def static_wheelset_load(self) -> float:
@@ -544,11 +568,217 @@ class Train:
         return tuple(c.wheelset for c in self.cars for _ in range(4))
 
 
-#: Bakerloo 1972-stock data of thesis appendix A (whole car).
-CONVURT_CAR_DATA = {
-    "motor": dict(length=16.09, body_mass=15330.0, bogie_mass=6690.0),
-    "trailer": dict(length=15.98, body_mass=10600.0, bogie_mass=4170.0),
+# ---------------------------------------------------------------------------
+# A train from car tables of plain numbers (the scenario's [[train.cars]])
+# ---------------------------------------------------------------------------
+
+#: Primary suspension of one wheelset when a car table gives none: 2.0 MN/m and
+#: 10 kN s/m (rubber primary, about 1 MN/m per axle box; assumed for the thesis
+#: train, whose suspension the thesis does not give).
+DEFAULT_PRIMARY = Suspension(stiffness=2.0e6, damping=1.0e4)
+#: Secondary suspension of one bogie when a car table gives none: 1.0 MN/m and
+#: 30 kN s/m (body bounce about 1.6 Hz for the thesis motor car).
+DEFAULT_SECONDARY = Suspension(stiffness=1.0e6, damping=3.0e4)
+#: Length of the uniform beam whose pitch inertia a bogie frame has when a car
+#: table gives none, m (about the length of a two-axle bogie frame).
+DEFAULT_BOGIE_FRAME_LENGTH = 2.6
+
+
+def uniform_beam_pitch_inertia(mass: float, length: float) -> float:
+    """Pitch moment of inertia of a uniform slender beam about its centre, kg m^2:
+    ``mass * length**2 / 12`` (mass in kg, length in m)."""
+    return mass * length**2 / 12.0
+
+
+#: The keys of a car table (:func:`car_from_table`) that must be given: the
+#: quantity each one is, in :class:`Car` terms.
+CAR_TABLE_REQUIRED: Mapping[str, str] = {
+    "length": "Car.length: length over couplers, m (> 0)",
+    "bogie_spacing": "Car.bogie_spacing: distance between the bogie centres, m (> 0)",
+    "axle_spacing": "Car.axle_spacing: distance between the two axles of a bogie, m (> 0)",
+    "body_mass": "Car.body_mass: car body mass without the bogies, kg (> 0)",
+    "bogie_frame_mass": "Car.bogie_frame_mass: mass of one bogie frame without its two "
+                        "wheelsets, kg (> 0)",
+    "wheelset_mass": "Car.wheelset.mass: mass of one whole wheelset, kg (> 0)",
+    "wheel_radius": "Car.wheelset.radius: wheel rolling radius, m (> 0)",
 }
+#: The keys of a car table that may be left out, with their defaults.
+CAR_TABLE_DEFAULTS: Mapping[str, str] = {
+    "body_pitch_inertia": "body_mass * length^2 / 12 (uniform beam)",
+    "bogie_pitch_inertia": f"bogie_frame_mass * ({DEFAULT_BOGIE_FRAME_LENGTH:g} m)^2 / 12 "
+                           "(uniform beam of a bogie frame's length)",
+    "primary_stiffness": f"{DEFAULT_PRIMARY.stiffness:g} N/m",
+    "primary_damping": f"{DEFAULT_PRIMARY.damping:g} N s/m",
+    "secondary_stiffness": f"{DEFAULT_SECONDARY.stiffness:g} N/m",
+    "secondary_damping": f"{DEFAULT_SECONDARY.damping:g} N s/m",
+    "bump_stop_clearance": "no bump stop (give it with bump_stop_stiffness)",
+    "bump_stop_stiffness": "no bump stop (give it with bump_stop_clearance)",
+    "name": "'' (no label)",
+}
+#: Every key of a car table.
+CAR_TABLE_KEYS: tuple[str, ...] = tuple(CAR_TABLE_REQUIRED) + tuple(CAR_TABLE_DEFAULTS)
+
+#: Names that a car quantity is not called (the complete bogie's mass is not an
+#: input): the key to give instead, and what it is.
+CAR_KEYS_NAMED_OTHERWISE: Mapping[str, tuple[str, str]] = {
+    "bogie_mass": ("bogie_frame_mass", "the mass of one bogie frame without its two wheelsets, kg: "
+                   "the complete bogie's mass minus 2 wheelset masses"),
+}
+
+
+def car_key_hint(key: str, keys) -> str:
+    """A " (did you mean ...)" text for a key that is not one of ``keys``, or ''."""
+    if key in CAR_KEYS_NAMED_OTHERWISE:
+        instead, meaning = CAR_KEYS_NAMED_OTHERWISE[key]
+        return f" (did you mean {instead!r}? It is {meaning})"
+    close = difflib.get_close_matches(str(key), list(keys), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def car_from_table(table: Mapping[str, Any]) -> Car:
+    """A :class:`Car` from a table of plain numbers (a scenario's ``[[train.cars]]``).
+
+    The keys and the quantities they are (SI units; a key given as None is
+    left out):
+
+    - required: ``length``, ``bogie_spacing``, ``axle_spacing`` (m),
+      ``body_mass`` (car body without the bogies, kg), ``bogie_frame_mass``
+      (one bogie frame without its two wheelsets, kg), ``wheelset_mass`` (one
+      whole wheelset, kg), ``wheel_radius`` (rolling radius, m);
+    - optional, with their defaults: ``body_pitch_inertia`` (kg m^2; default
+      ``body_mass * length^2 / 12``, a uniform beam), ``bogie_pitch_inertia``
+      (one frame, kg m^2; default ``bogie_frame_mass * (2.6 m)^2 / 12``),
+      ``primary_stiffness`` / ``primary_damping`` (one wheelset, N/m and
+      N s/m; default 2.0e6 and 1.0e4, :data:`DEFAULT_PRIMARY`),
+      ``secondary_stiffness`` / ``secondary_damping`` (one bogie; default
+      1.0e6 and 3.0e4, :data:`DEFAULT_SECONDARY`), ``bump_stop_clearance``
+      (m) with ``bump_stop_stiffness`` (N/m), both or neither (default: no
+      bump stop), ``name`` (default '').
+
+    The defaults are the assumptions behind the thesis train
+    (:func:`convurt_car`), so a table with the thesis values gives the preset's
+    car exactly.  Each key is the :class:`Car` attribute of the same name
+    (``primary_stiffness`` is ``Car.primary.stiffness``, ``wheelset_mass`` is
+    ``Car.wheelset.mass``), except ``wheel_radius``: ``Car.wheelset.radius``.
+
+    Raises
+    ------
+    ValueError
+        Naming the key, its value and what is allowed: an unknown or missing
+        key, a value out of range, a bump stop given by half, a wheelbase
+        that does not fit.
+    """
+    if not isinstance(table, Mapping):
+        raise ValueError(f"car table = {table!r}: must be a mapping of the keys "
+                         + ", ".join(CAR_TABLE_KEYS))
+    given = {k: val for k, val in table.items() if val is not None}
+    for key in given:
+        if key not in CAR_TABLE_KEYS:
+            raise ValueError(f"{key} = {given[key]!r}: not a key of a car table"
+                             + car_key_hint(key, CAR_TABLE_KEYS)
+                             + "; the keys are " + ", ".join(CAR_TABLE_KEYS))
+    missing = [k for k in CAR_TABLE_REQUIRED if k not in given]
+    if missing:
+        raise ValueError("car table: missing " + "; ".join(f"{k} ({CAR_TABLE_REQUIRED[k]})"
+                                                         for k in missing))
+    num = {}
+    for key in CAR_TABLE_KEYS:
+        if key in given and key != "name":
+            check = v.non_negative if key.endswith("_damping") or key == "bump_stop_clearance" \
+                else v.positive
+            num[key] = check(key, given[key])
+    name = given.get("name", "")
+    if not isinstance(name, str):
+        raise ValueError(f"name = {name!r}: must be a string")
+    bump = [k for k in ("bump_stop_clearance", "bump_stop_stiffness") if k in num]
+    if len(bump) == 1:
+        other = "bump_stop_stiffness" if bump[0] == "bump_stop_clearance" else "bump_stop_clearance"
+        raise ValueError(f"{bump[0]} = {num[bump[0]]!r}: a bump stop needs {other} too "
+                         "(give both, or neither for no bump stop)")
+    return Car(
+        length=num["length"],
+        body_mass=num["body_mass"],
+        body_pitch_inertia=num.get("body_pitch_inertia",
+                                   uniform_beam_pitch_inertia(num["body_mass"], num["length"])),
+        bogie_frame_mass=num["bogie_frame_mass"],
+        bogie_pitch_inertia=num.get("bogie_pitch_inertia", uniform_beam_pitch_inertia(
+            num["bogie_frame_mass"], DEFAULT_BOGIE_FRAME_LENGTH)),
+        wheelset=Wheelset(radius=num["wheel_radius"], mass=num["wheelset_mass"]),
+        bogie_spacing=num["bogie_spacing"],
+        axle_spacing=num["axle_spacing"],
+        primary=Suspension(num.get("primary_stiffness", DEFAULT_PRIMARY.stiffness),
+                           num.get("primary_damping", DEFAULT_PRIMARY.damping)),
+        secondary=Suspension(num.get("secondary_stiffness", DEFAULT_SECONDARY.stiffness),
+                             num.get("secondary_damping", DEFAULT_SECONDARY.damping)),
+        bump_stop=(BumpStop(num["bump_stop_clearance"], num["bump_stop_stiffness"])
+                   if bump else None),
+        name=name,
+    )
+
+
+def train_from_cars(cars) -> Train:
+    """A :class:`Train` from car tables, the first car leading.
+
+    Parameters
+    ----------
+    cars : sequence of mappings (see :func:`car_from_table`) or of :class:`Car`
+        One item per car.
+
+    Raises
+    ------
+    ValueError
+        As :func:`car_from_table`, the key path prefixed by ``cars[i].``.
+    """
+    if isinstance(cars, (str, bytes, Mapping)):
+        raise ValueError(f"cars = {cars!r}: must be a sequence of car tables (one mapping per car)")
+    try:
+        items = list(cars)
+    except TypeError:
+        raise ValueError(f"cars = {cars!r}: must be a sequence of car tables (one mapping per car)") from None
+    if not items:
+        raise ValueError("cars = []: a train needs at least one car")
+    out = []
+    for i, item in enumerate(items):
+        if isinstance(item, Car):
+            out.append(item)
+            continue
+        try:
+            out.append(car_from_table(item))
+        except ValueError as exc:
+            msg = str(exc)
+            sep = "." if re.match(r"^[A-Za-z_]\w* = ", msg) else ": "
+            raise ValueError(f"cars[{i}]{sep}{msg}") from None
+    return Train(tuple(out))
+
+
+#: Bakerloo 1972-stock data of thesis appendix A (whole car): length over
+#: couplers (m), tare mass = car body without bogies (kg), and the mass of one
+#: complete bogie, its two wheelsets included (kg).
+CONVURT_CAR_DATA = {
+    "motor": dict(length=16.09, body_mass=15330.0, bogie_mass_with_wheelsets=6690.0),
+    "trailer": dict(length=15.98, body_mass=10600.0, bogie_mass_with_wheelsets=4170.0),
+}
+#: Bogie centres and axle spacing of the test train (thesis appendix A), m.
+CONVURT_BOGIE_SPACING = 10.34
+CONVURT_AXLE_SPACING = 1.91
+
+
+def convurt_car_table(car: str = "motor") -> dict:
+    """The car table (:func:`car_from_table`) of a car of the Bakerloo test
+    train: the thesis values only; the rest takes the car-table defaults."""
+    car = v.one_of("car", car, tuple(CONVURT_CAR_DATA))
+    data = CONVURT_CAR_DATA[car]
+    wheelset = convurt_wheelset(car)
+    return dict(
+        length=data["length"],
+        bogie_spacing=CONVURT_BOGIE_SPACING,
+        axle_spacing=CONVURT_AXLE_SPACING,
+        body_mass=data["body_mass"],
+        bogie_frame_mass=data["bogie_mass_with_wheelsets"] - 2.0 * wheelset.mass,
+        wheelset_mass=wheelset.mass,
+        wheel_radius=wheelset.radius,
+        name=car,
+    )
 
 
 def convurt_car(car: str = "motor", **overrides) -> Car:
@@ -558,45 +788,33 @@ def convurt_car(car: str = "motor", **overrides) -> Car:
     centres 10.34 m, axles 1.91 m, wheel diameter 0.70 m, tare mass 15330 /
     10600 kg, bogie mass 6690 / 4170 kg, wheelset mass 1210 / 950 kg.
 
-    Interpretation and assumptions (the thesis gives no other values):
+    Interpretation and assumptions (the thesis gives no other values; they are
+    the defaults of :func:`car_from_table`):
 
     - the tare mass is the car body without bogies and each bogie mass includes
       its two wheelsets (so a motor car weighs 15330 + 2 * 6690 = 28710 kg,
-      plausible for this stock; the frame is 6690 - 2 * 1210 = 4270 kg);
+      plausible for this stock); the bogie frame is 6690 - 2 * 1210 = 4270 kg
+      (motor) and 4170 - 2 * 950 = 2270 kg (trailer), :attr:`Car.bogie_frame_mass`;
     - body pitch inertia ``body_mass * length^2 / 12`` (uniform beam);
-    - bogie frame pitch inertia ``frame_mass * (2.6 m)^2 / 12``;
+    - bogie frame pitch inertia ``bogie_frame_mass * (2.6 m)^2 / 12``;
     - primary suspension 2.0 MN/m and 10 kN s/m per wheelset (rubber primary,
-      about 1 MN/m per axle box);
+      about 1 MN/m per axle box), :data:`DEFAULT_PRIMARY`;
     - secondary suspension 1.0 MN/m and 30 kN s/m per bogie (body bounce about
-      1.6 Hz for the motor car);
+      1.6 Hz for the motor car), :data:`DEFAULT_SECONDARY`;
     - no bump stop.
 
-    Any field can be overridden by keyword, e.g. ``convurt_car("motor",
-    primary=Suspension(3e6, 2e4))``.
+    Any field of :class:`Car` can be overridden by keyword, e.g.
+    ``convurt_car("motor", primary=Suspension(3e6, 2e4))`` (the derived values
+    above stay those of the thesis data).
     """
-    car = v.one_of("car", car, tuple(CONVURT_CAR_DATA))
-    data = CONVURT_CAR_DATA[car]
-    wheelset = convurt_wheelset(car)
-    frame = data["bogie_mass"] - 2.0 * wheelset.mass
-    params = dict(
-        length=data["length"],
-        body_mass=data["body_mass"],
-        body_pitch_inertia=data["body_mass"] * data["length"] ** 2 / 12.0,
-        bogie_mass=data["bogie_mass"],
-        bogie_pitch_inertia=frame * 2.6**2 / 12.0,
-        wheelset=wheelset,
-        bogie_spacing=10.34,
-        axle_spacing=1.91,
-        primary=Suspension(2.0e6, 1.0e4),
-        secondary=Suspension(1.0e6, 3.0e4),
-        bump_stop=None,
-        name=car,
-    )
-    unknown = set(overrides) - set(params)
-    if unknown:
-        raise ValueError(f"overrides = {sorted(unknown)!r}: not fields of railvib.vehicle.Car")
-    params.update(overrides)
-    return Car(**params)
+    base = car_from_table(convurt_car_table(car))
+    fields = [f.name for f in dataclasses.fields(Car)]
+    for key in overrides:
+        if key not in fields:
+            raise ValueError(f"overrides: {key} = {overrides[key]!r} is not a field of "
+                             "railvib.vehicle.Car" + car_key_hint(key, fields)
+                             + "; the fields are " + ", ".join(fields))
+    return dataclasses.replace(base, **overrides)
 
 
 def convurt_train(**overrides) -> Train:
