@@ -81,7 +81,7 @@ def ground(name: str, **options):
     return _ground(name, **options)
 
 
-# --- Trains of the time-domain engine (issue 4; defined in railvib.vehicle) ---
+# --- Trains of the time-domain engine (defined in railvib.vehicle) ---
 
 from railvib.vehicle import convurt_car, convurt_train, test_train_3car  # noqa: E402
 

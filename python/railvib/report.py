@@ -106,7 +106,8 @@ class FoundationResults:
     hertz : railvib.contact.HertzContact
         At ``wheel_load``.
     hertz_50kn : railvib.contact.HertzContact
-        The same contact at 50 kN (the reference load of the issue), for comparison.
+        The same contact at a round reference wheel load of 50 kN (a 10 t axle), to
+        compare with published contact stiffnesses.
     f : ndarray (n_f,)
         Frequencies of the receptances and mobilities, Hz.
     receptances : dict {label: complex ndarray (n_f,)}

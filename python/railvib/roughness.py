@@ -792,9 +792,10 @@ class RailJoint:
         Position of the joint (rail-end gap centre) along the track, m.
     gap : float
         Gap between the rail ends, m (default 3 mm; >= 0).  Only carried for
-        the structural model (rail discontinuity bridged by the fishplate, issue
-        4): a 3 mm gap is much shorter than the contact patch and wheel, so it
-        adds nothing to the geometric profile here.
+        the structural model (rail discontinuity bridged by the fishplate,
+        :class:`railvib.timedomain.JointClamp`): a 3 mm gap is much shorter
+        than the contact patch and wheel, so it adds nothing to the geometric
+        profile here.
     dip_depth : float
         Depth of the dip at the joint, m (>= 0).  Default 2 mm.
     dip_length : float
