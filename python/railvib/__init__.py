@@ -16,9 +16,10 @@ Modules: :mod:`railvib.track`, :mod:`railvib.vehicle`, :mod:`railvib.contact`,
 """
 
 from railvib._core import __version__
-from railvib.errors import ConvergenceError, RailvibError, SingularMatrixError
+from railvib.errors import ConvergenceError, NonFiniteResultError, RailvibError, SingularMatrixError
 
-__all__ = ["__version__", "RailvibError", "SingularMatrixError", "ConvergenceError"]
+__all__ = ["__version__", "RailvibError", "SingularMatrixError", "ConvergenceError",
+           "NonFiniteResultError"]
 
 _SUBMODULES = frozenset({
     "track", "vehicle", "contact", "roughness", "spectra", "presets", "ground", "timedomain",

@@ -69,6 +69,7 @@ __all__ = [
     "velocity_from_spectrum",
     "band_velocity_levels",
     "band_acceleration_levels",
+    "require_band_frequencies",
     "acceleration_psd",
     "passage_time",
     "passage_time_correction_db",
@@ -313,23 +314,115 @@ def one_sided_weights(n_f: int, n_fft: int | None = None) -> np.ndarray:
     return w
 
 
-def _spectra_array(name: str, value, ndim_min: int = 2) -> np.ndarray:
-    """As an array (no copy); finiteness is checked on the (much smaller) results,
-    where any NaN/inf input element shows up, to avoid an extra pass over Y."""
-    a = np.asarray(value)
-    if not np.iscomplexobj(a):
-        a = a.astype(float)
+def _spectra_array(name: str, value, ndim_min: int = 2, ndim: int | None = None) -> np.ndarray:
+    """A non-empty real or complex numeric array (no copy for float64 / complex128).
+
+    Finiteness is checked on the (much smaller) results, where any NaN/inf
+    input element shows up, to avoid an extra pass over Y
+    (:func:`_finite_result` then names the input)."""
+    if value is None:
+        v._fail(name, value, "must be an array of spectra, not None")
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nested sequences
+        v._fail(name, f"{type(value).__name__} ({exc})", "must be a rectangular numeric array")
+    if a.dtype.kind == "O":
+        try:
+            a = a.astype(complex)
+        except (TypeError, ValueError):
+            v._fail(name, f"array of shape {a.shape} and dtype object",
+                    "must hold only real or complex numbers")
+    if a.dtype.kind not in "iufc":
+        v._fail(name, f"array of shape {a.shape} and dtype {a.dtype}",
+                "must be a real or complex numeric array")
+    if a.dtype.kind != "c":
+        a = np.asarray(a, dtype=float)
+    if ndim is not None and a.ndim != ndim:
+        v._fail(name, f"array of shape {a.shape}", f"must be {ndim}-dimensional")
     if a.ndim < ndim_min:
-        raise ValueError(f"{name}: array of shape {a.shape}: needs at least {ndim_min} dimensions")
+        v._fail(name, f"array of shape {a.shape}", f"needs at least {ndim_min} dimensions")
+    if a.size == 0:
+        v._fail(name, f"array of shape {a.shape}", "must not be empty")
     return a
 
 
-def _finite_result(result: np.ndarray, names: str) -> np.ndarray:
-    if not np.all(np.isfinite(result)):
-        bad = np.flatnonzero(~np.isfinite(result.reshape(-1, result.shape[-1])).any(axis=0))
-        raise ValueError(f"{names}: must contain only finite values (non-finite result at frequency "
-                         f"index {bad[:5].tolist()})")
-    return result
+def _averaging_time(T) -> float:
+    """The averaging duration T, s: finite, > 0 and a normal float64 (a subnormal
+    T, e.g. 5e-324, turns any PSD into overflow)."""
+    T = v.positive("T", T)
+    if T < sys.float_info.min:
+        v._fail("T", T, f"must be a normal float64 >= {sys.float_info.min!r} s (the averaging duration)")
+    return T
+
+
+#: How many indices an error message lists before "...".
+_LISTED = 5
+
+
+def _listed(items) -> str:
+    items = list(items)
+    more = ", ..." if len(items) > _LISTED else ""
+    return ", ".join(str(i) for i in items[:_LISTED]) + more
+
+
+def _require_finite(name: str, a: np.ndarray) -> None:
+    """ValueError naming ``name`` and where it holds NaN or inf."""
+    bad = ~np.isfinite(a)
+    if bad.any():
+        n_bad = int(bad.sum())
+        where = [tuple(int(i) for i in idx) for idx in np.argwhere(bad)[:_LISTED]]
+        more = ", ..." if n_bad > _LISTED else ""
+        raise ValueError(f"{name}: must contain only finite values; {n_bad} of {a.size} are NaN or inf, "
+                         f"at index {', '.join(map(str, where))}{more}")
+
+
+def _finite_result(result: np.ndarray, where: str, *, inputs=(), axis: int = -1,
+                   axis_name: str = "frequency", rows: str = "receivers", cause=None) -> np.ndarray:
+    """``result`` unchanged if it is all finite; otherwise an error saying where it is not.
+
+    A NaN or inf input among ``inputs`` (``(name, array)`` pairs, checked only
+    now) is bad input: ValueError naming it.  With finite inputs the
+    computation itself overflowed: :class:`railvib.errors.NonFiniteResultError`
+    listing the bad indices along ``axis`` (``axis_name``: frequencies or time
+    samples) and, for results with more axes, the bad ``rows`` (receivers,
+    sleeper pairs), plus ``cause()`` (a callable, evaluated only on failure).
+    """
+    bad = ~np.isfinite(result)
+    if not bad.any():
+        return result
+    for name, a in inputs:
+        if a is not None:
+            _require_finite(name, a)
+    b = np.moveaxis(bad, axis, -1)
+    b2 = b.reshape(-1, b.shape[-1])
+    along = np.flatnonzero(b2.any(axis=0))
+    msg = (f"{where}: infinite or NaN at {along.size} of {b.shape[-1]} {axis_name} indices "
+           f"({_listed(along.tolist())})")
+    if b.ndim > 1:
+        lead = np.flatnonzero(b2.any(axis=1))
+        names = (lead.tolist() if b.ndim == 2 else
+                 [tuple(int(i) for i in idx) for idx in zip(*np.unravel_index(lead, b.shape[:-1]))])
+        msg += f", {rows} {_listed(names)}"
+    from railvib.errors import NonFiniteResultError
+
+    raise NonFiniteResultError(msg + (f"; {cause()}" if cause else ""))
+
+
+def _overflow_cause(F=None, Y=None, T=None, S=None):
+    """Why a coupling result overflowed: the sizes involved and the likely cause."""
+    def largest(a):
+        with np.errstate(invalid="ignore"):
+            return float(np.max(np.abs(a)))
+
+    def cause() -> str:
+        sizes = [f"largest |F| = {largest(F):.3g} N/Hz" if F is not None else "",
+                 f"largest |S_FF| = {largest(S):.3g} N^2/Hz" if S is not None else "",
+                 f"largest |Y| = {largest(Y):.3g} m/s/N" if Y is not None else "",
+                 f"T = {T!r} s" if T is not None else ""]
+        return (", ".join(s for s in sizes if s) + f": the squared spectra exceed the float64 range "
+                f"(about {sys.float_info.max:.3g}); forces this large are not physical (check their "
+                "units and scale) or T is too short")
+    return cause
 
 
 def cross_spectral_matrix(F, T: float) -> np.ndarray:
@@ -346,12 +439,23 @@ def cross_spectral_matrix(F, T: float) -> np.ndarray:
     F : array (n_sleepers, n_f) complex
         Force spectra from :func:`force_spectra`.
     T : float
-        Record duration, s.
+        Record duration, s (a normal float64 > 0).
+
+    Raises :class:`railvib.errors.NonFiniteResultError` when an entry exceeds
+    the float64 range (forces of order 1e150 N/Hz and more).
     """
-    F = _spectra_array("F", F)
-    T = v.positive("T", T)
+    F = _spectra_array("F", F, ndim=2)
+    T = _averaging_time(T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        S = _outer_products(F) / T
+    return _finite_result(S, "cross_spectral_matrix", inputs=[("F", F)], axis=0,
+                          rows="sleeper pairs (i, j)", cause=_overflow_cause(F=F, T=T))
+
+
+def _outer_products(F: np.ndarray) -> np.ndarray:
+    """conj(F_i) F_j per frequency, (n_f, N, N), from F (N, n_f)."""
     Ft = np.moveaxis(F, -1, 0)  # (n_f, N)
-    return _finite_result((np.conj(Ft)[:, :, None] * Ft[:, None, :]) / T, "F")
+    return np.conj(Ft)[:, :, None] * Ft[:, None, :]
 
 
 def averaged_cross_spectral_matrix(forces, fs: float, nperseg: int | None = None, noverlap: int | None = None,
@@ -433,11 +537,19 @@ def receiver_spectrum(F, Y, workers: int | None = None) -> np.ndarray:
     (BLAS); sleeper-major arrays (the sleepers' spectra contiguous) by an
     element-wise sum over the sleepers.  Same numbers to rounding.
     """
-    F = _spectra_array("F", F)
+    F = _spectra_array("F", F, ndim=2)
     Y = _spectra_array("Y", Y)
     if Y.shape[-2:] != F.shape:
         raise ValueError(f"Y: trailing shape {Y.shape[-2:]} must equal F's shape {F.shape} (n_sleepers, n_f)")
     workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
+    with np.errstate(over="ignore", invalid="ignore"):
+        V = _rank1_sum(F, Y, workers)
+    return _finite_result(V, "receiver_spectrum: V = sum_i Y_i F_i", inputs=[("F", F), ("Y", Y)],
+                          cause=_overflow_cause(F=F, Y=Y))
+
+
+def _rank1_sum(F: np.ndarray, Y: np.ndarray, workers: int) -> np.ndarray:
+    """sum_i Y_i F_i (the body of :func:`receiver_spectrum`, inputs validated)."""
     n_s, n_f = F.shape
     lead = Y.shape[:-2]
     # (n_f, R, N) view of Y: matrix-vector products need the sleepers at unit stride.
@@ -446,12 +558,16 @@ def receiver_spectrum(F, Y, workers: int | None = None) -> np.ndarray:
     dtype = np.result_type(Y, F)
     frequency_major = n_s > 1 and Yk.dtype == dtype and Yk.strides[-1] == Yk.itemsize
     if not frequency_major and (workers == 1 or Y.size < 1 << 20):
-        return _finite_result(np.einsum("...if,if->...f", Y, F), "F, Y")
+        return np.einsum("...if,if->...f", Y, F)
     out = np.empty((Yr.shape[0], n_f), dtype=dtype)
     chunk = max(1024, -(-n_f // (4 * workers)))
 
     def one_chunk(start: int) -> None:
         sl = slice(start, min(start + chunk, n_f))
+        with np.errstate(over="ignore", invalid="ignore"):  # checked by the caller
+            one_block(sl)
+
+    def one_block(sl: slice) -> None:
         if frequency_major:
             Fk = np.ascontiguousarray(F[:, sl].T, dtype=dtype)  # (n_chunk, N)
             out[:, sl] = np.matmul(Yk[sl], Fk[:, :, None])[..., 0].T
@@ -464,7 +580,7 @@ def receiver_spectrum(F, Y, workers: int | None = None) -> np.ndarray:
     else:
         with ThreadPoolExecutor(workers) as pool:
             list(pool.map(one_chunk, range(0, n_f, chunk)))
-    return _finite_result(out.reshape(lead + (n_f,)), "F, Y")
+    return out.reshape(lead + (n_f,))
 
 
 def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=None,
@@ -490,7 +606,7 @@ def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=No
         S_FF is built from F in frequency chunks of ``chunk`` bins, or taken from ``S_FF``.
     S_FF : array (n_f, N, N), optional
         A precomputed (e.g. averaged, :func:`averaged_cross_spectral_matrix`)
-        cross-spectral matrix with the same sidedness as wanted; implies ``method="full"``.
+        cross-spectral matrix with the same sidedness as wanted; needs ``method="full"``.
     workers : int, optional
         Threads of the rank-1 sum (:func:`receiver_spectrum`).
 
@@ -501,28 +617,45 @@ def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=No
     v.one_of("method", method, ("rank1", "full"))
     Y = _spectra_array("Y", Y)
     if S_FF is not None:
-        S = _spectra_array("S_FF", S_FF, ndim_min=3)
+        S = _spectra_array("S_FF", S_FF, ndim=3)
         if S.shape[-1] != S.shape[-2] or S.shape[0] != Y.shape[-1] or S.shape[-1] != Y.shape[-2]:
             raise ValueError(f"S_FF: shape {S.shape} must be (n_f, N, N) = ({Y.shape[-1]}, {Y.shape[-2]}, "
                              f"{Y.shape[-2]}) to match Y {Y.shape}")
         if method == "rank1":
             raise ValueError("method = 'rank1': not available with S_FF (use method='full')")
-        return _finite_result(_quadratic_form(S, Y), "S_FF, Y")
+        with np.errstate(over="ignore", invalid="ignore"):
+            q = _quadratic_form(S, Y)
+        return _finite_result(q, "receiver_psd (S_FF)", inputs=[("S_FF", S), ("Y", Y)],
+                              cause=_overflow_cause(S=S, Y=Y))
     if F is None:
         raise ValueError("F = None: force spectra are required unless S_FF is given")
-    F = _spectra_array("F", F)
-    T = v.positive("T", T)
+    F = _spectra_array("F", F, ndim=2)
+    T = _averaging_time(T)
     if Y.shape[-2:] != F.shape:
         raise ValueError(f"Y: trailing shape {Y.shape[-2:]} must equal F's shape {F.shape} (n_sleepers, n_f)")
     if method == "rank1":
         V = receiver_spectrum(F, Y, workers=workers)
-        return (V.real**2 + V.imag**2) / T
+        with np.errstate(over="ignore"):
+            psd = (V.real**2 + V.imag**2) / T
+        return _finite_result(psd, "receiver_psd (rank-1)", cause=_overflow_cause(F=F, Y=Y, T=T))
     chunk = v.positive_int("chunk", chunk)
     out = np.empty(Y.shape[:-2] + F.shape[-1:], dtype=float)
-    for k0 in range(0, F.shape[-1], chunk):
-        sl = slice(k0, min(k0 + chunk, F.shape[-1]))
-        out[..., sl] = _quadratic_form(cross_spectral_matrix(F[:, sl], T), Y[..., sl])
-    return _finite_result(out, "F, Y")
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k0 in range(0, F.shape[-1], chunk):
+            sl = slice(k0, min(k0 + chunk, F.shape[-1]))
+            out[..., sl] = _scaled_quadratic_form(F[:, sl], Y[..., sl], T)
+    return _finite_result(out, "receiver_psd (full)", inputs=[("F", F), ("Y", Y)],
+                          cause=_overflow_cause(F=F, Y=Y, T=T))
+
+
+def _scaled_quadratic_form(F: np.ndarray, Y: np.ndarray, T: float) -> np.ndarray:
+    """Y^H S_FF Y with S_FF = conj(F) F^T / T, built from F scaled by a power of
+    two (exact) so that the N x N products neither overflow nor underflow where
+    the PSD itself is representable (as the rank-1 form)."""
+    largest = float(np.max(np.abs(F)))
+    exponent = int(np.frexp(largest)[1]) if np.isfinite(largest) and largest > 0 else 0
+    q = _quadratic_form(_outer_products(np.ldexp(1.0, -exponent) * F), Y) / T
+    return np.ldexp(q, 2 * exponent)
 
 
 def _quadratic_form(S: np.ndarray, Y: np.ndarray) -> np.ndarray:
@@ -577,14 +710,39 @@ def acceleration_psd(f, velocity_psd) -> np.ndarray:
 
 def band_velocity_levels(f, psd, bands: spectra.ThirdOctaveBands, reference: float = spectra.VELOCITY_REF):
     """Band r.m.s. velocity levels, dB re ``reference`` (1e-9 m/s default; 5e-8 m/s is
-    ``spectra.VELOCITY_REF_5E8``), from a one-sided velocity PSD (railvib.spectra.band_levels)."""
+    ``spectra.VELOCITY_REF_5E8``), from a one-sided velocity PSD (railvib.spectra.band_levels).
+
+    Every band must hold at least one frequency of ``f`` (ValueError naming the
+    bands otherwise: a band between or beyond the spectral lines has no
+    measured level); a PSD that is zero over a whole band gives -inf there.
+    """
+    require_band_frequencies(f, bands)
     return spectra.band_levels(f, psd, bands, reference)
 
 
 def band_acceleration_levels(f, velocity_psd, bands: spectra.ThirdOctaveBands,
                              reference: float = spectra.ACCELERATION_REF):
-    """Band r.m.s. acceleration levels, dB re ``reference`` (1e-6 m/s^2), from a velocity PSD."""
+    """Band r.m.s. acceleration levels, dB re ``reference`` (1e-6 m/s^2), from a velocity PSD
+    (every band must hold a frequency of ``f``, as in :func:`band_velocity_levels`)."""
+    require_band_frequencies(f, bands)
     return spectra.band_levels(f, acceleration_psd(f, velocity_psd), bands, reference)
+
+
+def require_band_frequencies(f, bands: spectra.ThirdOctaveBands) -> None:
+    """ValueError unless every band holds at least one of the frequencies ``f``, Hz
+    (:func:`railvib.spectra.bands_without_frequencies`); the message names the
+    bands and the frequency spacing."""
+    f = v.array("f", f, non_negative_values=True)
+    if not isinstance(bands, spectra.ThirdOctaveBands):
+        raise ValueError(f"bands = {bands!r}: must be a railvib.spectra.ThirdOctaveBands")
+    empty = spectra.bands_without_frequencies(f, bands)
+    if empty.size:
+        nominal = spectra.nominal_frequency(bands.centre[empty])
+        spacing = f" at spacing {f[1] - f[0]:.3g} Hz" if f.size > 1 else ""
+        raise ValueError(f"bands: {empty.size} of {bands.centre.size} third-octave bands hold no frequency "
+                         f"of the spectrum (nominal centres {_listed(f'{c:g} Hz' for c in nominal)}); the "
+                         f"spectrum has {f.size} lines from {f[0]:.4g} to {f[-1]:.4g} Hz{spacing}: "
+                         "leave those bands out (fmin, fmax) or use a longer record for finer lines")
 
 
 def passage_time(train_length: float, speed: float) -> float:
@@ -891,6 +1049,21 @@ def _interp_columns(x_new: np.ndarray, x: np.ndarray, values: np.ndarray) -> np.
     return (1.0 - t) * values[i] + t * values[i + 1]
 
 
+def _finite_levels(levels: np.ndarray, bands: spectra.ThirdOctaveBands) -> np.ndarray:
+    """Band levels (n_r, n_bands), checked: -inf (no power in a band) is a failure."""
+    bad = ~np.isfinite(levels)
+    if bad.any():
+        from railvib.errors import NonFiniteResultError
+
+        nominal = spectra.nominal_frequency(bands.centre[bad.any(axis=0)])
+        raise NonFiniteResultError(
+            f"receiver_response: band levels are -inf (zero power) in {int(bad.any(axis=0).sum())} of "
+            f"{bands.centre.size} bands (nominal centres {_listed(f'{c:g} Hz' for c in nominal)}) at "
+            f"receivers {_listed(np.flatnonzero(bad.any(axis=1)).tolist())}: the sleeper forces or the "
+            "ground mobilities vanish there (all forces zero? a ground model returning zero?)")
+    return levels
+
+
 def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: float = 250.0,
                       reference: float = spectra.VELOCITY_REF, n_fft: int | None = None,
                       train_length: float | None = None, speed: float | None = None,
@@ -990,20 +1163,28 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     if sel.size < 2:
         raise ValueError(f"passby.time: record too short ({T} s) to resolve {fmin}-{fmax} Hz")
     f = f_all[sel]
+    # Before the (long) ground evaluation: every band needs a spectral line.
+    require_band_frequencies(f, bands)
     Y = ground_mobilities(ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
                           frequency_step=ground_frequency_step, progress=progress, executor=executor,
                           cache=cache)
     # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
     # S_ww = |V|^2 / T, as receiver_psd(method="rank1").
     V = receiver_spectrum(F_all[:, sel], Y)
-    psd = (V.real**2 + V.imag**2) / T
-    levels = band_velocity_levels(f, psd, bands, reference)
+    with np.errstate(over="ignore"):
+        psd = (V.real**2 + V.imag**2) / T
+    _finite_result(psd, "receiver_response: velocity PSD", cause=_overflow_cause(F=F_all[:, sel], Y=Y, T=T))
+    levels = _finite_levels(band_velocity_levels(f, psd, bands, reference), bands)
     # Band-limited velocity history (mobilities zero outside the analysis
     # range) over the whole padded length: the response outlasts the forces
     # (propagation, ringing), so nothing of the energy is cut off.
     V_full = np.zeros((pts.shape[0], f_all.size), dtype=complex)
     V_full[:, sel] = V
-    velocity = velocity_from_spectrum(V_full, n_fft, time[1] - time[0])
+    with np.errstate(over="ignore", invalid="ignore"):
+        velocity = velocity_from_spectrum(V_full, n_fft, time[1] - time[0])
+    _finite_result(velocity, "receiver_response: velocity history", axis_name="time sample",
+                   cause=lambda: f"largest |V| = {np.max(np.abs(V)):.3g} m/s/Hz divided by dt = "
+                                 f"{time[1] - time[0]!r} s exceeds the float64 range")
     time = time[0] + (time[1] - time[0]) * np.arange(n_fft)
     train_length = train_length if train_length is not None else getattr(passby, "train_length", None)
     t_v = passage_time(train_length, speed) if train_length and speed else None
@@ -1013,6 +1194,9 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
                       "normalised to t_v are too low; simulate a longer track or add force copies",
                       stacklevel=2)
     passage = levels + passage_time_correction_db(T, train_length, speed) if t_v else None
+    if passage is not None:
+        _finite_result(passage, "receiver_response: passage-time levels", axis_name="band",
+                       cause=lambda: f"10 log10(T / t_v) with T = {T!r} s, t_v = {t_v!r} s")
     from railvib import __version__
 
     inputs = {"ground": repr(ground), "fmin": fmin, "fmax": fmax, "reference": reference,

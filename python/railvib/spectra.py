@@ -25,6 +25,7 @@ __all__ = [
     "nominal_frequency",
     "band_power",
     "band_levels",
+    "bands_without_frequencies",
     "db_power",
     "db_amplitude",
     "from_db_power",
@@ -110,9 +111,11 @@ def nominal_frequency(centre: np.ndarray) -> np.ndarray:
 def band_power(f: np.ndarray, psd_values: np.ndarray, bands: ThirdOctaveBands) -> np.ndarray:
     """Integrate a one-sided narrow-band PSD over each band (energy-conserving).
 
-    The PSD is taken as piecewise linear between the given frequencies; the
-    integral from the lowest frequency to each band edge is evaluated exactly
-    for that interpolant, so bands that split a frequency bin get their share.
+    The PSD is taken as piecewise linear between the given frequencies; its
+    integral over each band is evaluated exactly for that interpolant, so bands
+    that split a frequency bin get their share.  Each band is summed over its
+    own segments (not as a difference of running totals), so a band whose
+    power is many orders of magnitude below the total keeps full precision.
 
     Parameters
     ----------
@@ -126,7 +129,8 @@ def band_power(f: np.ndarray, psd_values: np.ndarray, bands: ThirdOctaveBands) -
     -------
     array (..., n_bands)
         Mean-square value in each band, units^2.  Bands (or parts of bands)
-        outside [f[0], f[-1]] contribute nothing.
+        outside [f[0], f[-1]] contribute nothing
+        (:func:`bands_without_frequencies` finds the bands that hold no frequency).
     """
     f = v.array("f", f, non_negative_values=True)
     if f.size < 2 or np.any(np.diff(f) <= 0):
@@ -136,22 +140,40 @@ def band_power(f: np.ndarray, psd_values: np.ndarray, bands: ThirdOctaveBands) -
         raise ValueError(f"psd_values: last axis has {p.shape[-1]} values, f has {f.size}")
     if not np.all(np.isfinite(p)):
         raise ValueError("psd_values: must contain only finite values")
-    edges = np.concatenate([bands.lower, bands.upper])
-    cum = _cumulative_integral_at(f, p, edges)
-    n = bands.centre.size
-    return cum[..., n:] - cum[..., :n]
+    segment = 0.5 * (p[..., 1:] + p[..., :-1]) * np.diff(f)
+    lower = np.clip(np.asarray(bands.lower, dtype=float), f[0], f[-1])
+    upper = np.clip(np.asarray(bands.upper, dtype=float), f[0], f[-1])
+    # Segment holding each edge (f[i] <= x < f[i + 1]; the last segment for x = f[-1]).
+    i_lo = np.clip(np.searchsorted(f, lower, side="right") - 1, 0, f.size - 2)
+    i_hi = np.clip(np.searchsorted(f, upper, side="right") - 1, 0, f.size - 2)
+    out = np.empty(p.shape[:-1] + (lower.size,))
+    for k, (a, b, i, j) in enumerate(zip(lower, upper, i_lo, i_hi)):
+        if i == j:
+            out[..., k] = _partial_segment(f, p, i, a, b)
+        else:
+            out[..., k] = (_partial_segment(f, p, i, a, f[i + 1]) + np.sum(segment[..., i + 1:j], axis=-1)
+                           + _partial_segment(f, p, j, f[j], b))
+    return out
 
 
-def _cumulative_integral_at(f: np.ndarray, p: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Integral of the piecewise-linear p(f) from f[0] to each x (clipped to the grid)."""
-    df = np.diff(f)
-    segment = 0.5 * (p[..., 1:] + p[..., :-1]) * df
-    cum = np.concatenate([np.zeros(p.shape[:-1] + (1,)), np.cumsum(segment, axis=-1)], axis=-1)
-    xc = np.clip(x, f[0], f[-1])
-    i = np.clip(np.searchsorted(f, xc, side="right") - 1, 0, f.size - 2)
-    t = xc - f[i]
-    slope = (p[..., i + 1] - p[..., i]) / df[i]
-    return cum[..., i] + p[..., i] * t + 0.5 * slope * t * t
+def _partial_segment(f: np.ndarray, p: np.ndarray, i: int, a: float, b: float) -> np.ndarray:
+    """Integral of the linear interpolant of p on segment i (f[i]..f[i+1]) from a to b:
+    the width times the value at the midpoint (no cancellation for p >= 0)."""
+    t = (0.5 * (a + b) - f[i]) / (f[i + 1] - f[i])
+    return (b - a) * ((1.0 - t) * p[..., i] + t * p[..., i + 1])
+
+
+def bands_without_frequencies(f: np.ndarray, bands: ThirdOctaveBands) -> np.ndarray:
+    """Indices of the bands that hold none of the (increasing) frequencies ``f``, Hz.
+
+    :func:`band_power` gives such a band zero power (outside ``f[0]..f[-1]``,
+    a level of -inf dB) or, between two frequencies, a share of the straight
+    line joining them: no spectral line measures it.
+    """
+    f = np.asarray(f, dtype=float)
+    first = np.searchsorted(f, bands.lower, side="left")
+    past = np.searchsorted(f, bands.upper, side="right")
+    return np.flatnonzero(past <= first)
 
 
 def band_levels(
