@@ -2,9 +2,12 @@
 
 Every function takes numpy arrays and returns a :class:`matplotlib.figure.Figure`
 built directly (not through :mod:`matplotlib.pyplot`), so nothing here touches
-the global backend or opens a window: save it with ``fig.savefig(path)``
-(PNG output uses the Agg renderer whatever the interactive backend is), or
-show it in a notebook.
+the global backend, opens a window or stays registered with pyplot (nothing to
+close: a figure is freed with its last reference).  Save it with
+:func:`save_figure` or ``fig.savefig(path)`` (PNG output uses the Agg renderer
+whatever the interactive backend is), or show it in a notebook.  Every figure
+of railvib (:mod:`railvib.timedomain`, :mod:`railvib.ground.plots`, the run
+reports) is made by :func:`new_figure`.
 
 Curves are passed as a mapping ``{label: values}``; the labels go into the
 legend.  Frequency axes are logarithmic.  Levels in dB always say their
@@ -20,6 +23,8 @@ import numpy as np
 from railvib import spectra
 
 __all__ = [
+    "new_figure",
+    "save_figure",
     "frequency_response",
     "receptance",
     "mobility",
@@ -33,10 +38,18 @@ _FIGSIZE_TWO_PANELS = (8.0, 6.5)
 _FIGSIZE_ONE_PANEL = (8.0, 4.5)
 
 
-def _figure(figsize):
+def new_figure(figsize=_FIGSIZE_ONE_PANEL, *, layout: str | None = "constrained"):
+    """A new :class:`matplotlib.figure.Figure` of ``figsize`` (width, height) inches,
+    made without pyplot: the backend is left alone and no figure is registered."""
     from matplotlib.figure import Figure
 
-    return Figure(figsize=figsize, layout="constrained")
+    return Figure(figsize=figsize, layout=layout)
+
+
+def save_figure(fig, path, *, dpi: float = 110) -> None:
+    """Write ``fig`` to ``path`` (format from the suffix, e.g. ``.png``) at ``dpi``
+    dots per inch; the Agg renderer draws PNGs whatever the backend."""
+    fig.savefig(path, dpi=dpi)
 
 
 def _curves(name: str, curves: Mapping, n: int | None, dtype=float) -> dict:
@@ -87,7 +100,7 @@ def frequency_response(f, curves: Mapping, *, quantity: str, unit: str,
     """
     f = _frequency("f", f)
     curves = _curves("curves", curves, f.size, complex)
-    fig = _figure(_FIGSIZE_TWO_PANELS if phase else _FIGSIZE_ONE_PANEL)
+    fig = new_figure(_FIGSIZE_TWO_PANELS if phase else _FIGSIZE_ONE_PANEL)
     if phase:
         ax_mag, ax_phase = fig.subplots(2, 1, sharex=True, height_ratios=(2, 1))
     else:
@@ -148,7 +161,7 @@ def narrowband(f, curves: Mapping, *, ylabel: str, title: str | None = None,
     """
     f = _frequency("f", f)
     curves = _curves("curves", curves, f.size)
-    fig = _figure(_FIGSIZE_ONE_PANEL) if ax is None else ax.figure
+    fig = new_figure(_FIGSIZE_ONE_PANEL) if ax is None else ax.figure
     if ax is None:
         ax = fig.subplots(1, 1)
     for label, values in curves.items():
@@ -210,7 +223,7 @@ def band_levels(bands: spectra.ThirdOctaveBands, curves: Mapping, *, ylabel: str
         raise ValueError(f"bands = {bands!r}: must be a railvib.spectra.ThirdOctaveBands")
     lower, upper = np.asarray(bands.lower, float), np.asarray(bands.upper, float)
     curves = _curves("curves", curves, lower.size)
-    fig = _figure(_FIGSIZE_ONE_PANEL) if ax is None else ax.figure
+    fig = new_figure(_FIGSIZE_ONE_PANEL) if ax is None else ax.figure
     if ax is None:
         ax = fig.subplots(1, 1)
     for label, level in curves.items():
@@ -251,7 +264,7 @@ def roughness_bands(spectra_by_label: Mapping, title: str | None = None,
     """
     if not isinstance(spectra_by_label, Mapping) or not spectra_by_label:
         raise ValueError("spectra_by_label: must be a non-empty mapping {label: RoughnessSpectrum}")
-    fig = _figure(_FIGSIZE_ONE_PANEL)
+    fig = new_figure(_FIGSIZE_ONE_PANEL)
     ax = fig.subplots(1, 1)
     longest, shortest = 0.0, np.inf
     for label, spectrum in spectra_by_label.items():
@@ -309,7 +322,7 @@ def contact_force(f_unit, force_per_roughness: Mapping, f_psd, force_psd: Mappin
     -------
     matplotlib.figure.Figure
     """
-    fig = _figure((8.0, 10.0))
+    fig = new_figure((8.0, 10.0))
     ax_unit, ax_psd, ax_band = fig.subplots(3, 1)
     narrowband(f_unit, {k: np.abs(np.asarray(v, complex)) for k, v in force_per_roughness.items()},
                ylabel="|F / r| (N/m)", ax=ax_unit,

@@ -431,7 +431,7 @@ def write_foundation_report(results: FoundationResults, out_dir, *,
         dpi = 120
 
         def save(fig, name, what):
-            fig.savefig(tmp / name, dpi=dpi)
+            plots.save_figure(fig, tmp / name, dpi=dpi)
             files[name] = what
 
         title = f"CONVURT track (sleeper spacing {r.track.sleeper_spacing:g} m, one rail)"

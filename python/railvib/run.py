@@ -359,23 +359,28 @@ def _nearest_sleepers(run: ScenarioRun) -> np.ndarray:
     return np.array([int(np.argmin(np.hypot(xs - x, y))) for x, y in run.response.receivers])
 
 
+#: Resolution of the report's PNG figures, dots per inch.
+FIGURE_DPI = 110
+
+
 def _write_figures(run: ScenarioRun, tmp: Path, levels, basis: str, ref_label: str) -> None:
+    """The report's PNG figures, made and saved without pyplot (:mod:`railvib.plots`)."""
     from railvib import plots, timedomain
 
     r = run.response
     b = r.bands
     names = run.built.receiver_names
     centre = int(np.argmin(np.abs(run.passby.sleeper_positions - r.receivers[0, 0])))
-    fig = timedomain.plot_time_histories(run.passby, which="sleeper", index=[centre])
-    fig.savefig(tmp / "sleeper_forces.png", dpi=110)
-    fig = timedomain.plot_third_octave(run.passby, which="sleeper", index=[centre])
-    fig.savefig(tmp / "sleeper_force_bands.png", dpi=110)
+    plots.save_figure(timedomain.plot_time_histories(run.passby, which="sleeper", index=[centre]),
+                      tmp / "sleeper_forces.png", dpi=FIGURE_DPI)
+    plots.save_figure(timedomain.plot_third_octave(run.passby, which="sleeper", index=[centre]),
+                      tmp / "sleeper_force_bands.png", dpi=FIGURE_DPI)
     nearest = _nearest_sleepers(run)
     fig = plots.mobility(r.frequency, {f"{n}: from sleeper at x = "
                                        f"{r.sleeper_positions[k]:.2f} m": r.mobility[i, k]
                                        for i, (n, k) in enumerate(zip(names, nearest))},
                          title="Ground transfer mobility (vertical)")
-    fig.savefig(tmp / "ground_mobility.png", dpi=110)
+    plots.save_figure(fig, tmp / "ground_mobility.png", dpi=FIGURE_DPI)
     curves = {n: levels[i] for i, n in enumerate(names)}
     for k, c in run.criteria.items():
         if "curve_db" in c:
@@ -383,8 +388,7 @@ def _write_figures(run: ScenarioRun, tmp: Path, levels, basis: str, ref_label: s
     curves = {k: np.where(np.isfinite(lv), lv, np.nan) for k, lv in curves.items()}
     fig = plots.band_levels(b, curves, ylabel=f"velocity level, {ref_label}",
                             title=f"{run.scenario.name}: receiver levels ({basis})")
-    fig.savefig(tmp / "receiver_levels.png", dpi=110)
-
+    plots.save_figure(fig, tmp / "receiver_levels.png", dpi=FIGURE_DPI)
 
 
 def _html(summary: dict, figures: bool = True) -> str:

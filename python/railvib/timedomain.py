@@ -745,12 +745,12 @@ def third_octave_levels(force, sample_rate: float, fmin: float = 4.0, fmax: floa
 
 
 def _figure():
-    import matplotlib
+    """A one-panel Figure and its axes (:func:`railvib.plots.new_figure`: no pyplot,
+    the backend untouched)."""
+    from railvib import plots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt.subplots(figsize=(8, 4.5))
+    fig = plots.new_figure((8.0, 4.5))
+    return fig, fig.subplots()
 
 
 def _select(passby: PassBy, which: str, index):

@@ -1,8 +1,8 @@
 """Figures of ground receptances and dispersion maps (thesis ch. 4 style).
 
-matplotlib is imported inside the functions with the non-interactive Agg
-canvas; nothing global is changed at import time.  Each function returns the
-:class:`matplotlib.figure.Figure`.
+Each function returns a :class:`matplotlib.figure.Figure` made by
+:func:`railvib.plots.new_figure` (no pyplot: the backend is left alone and no
+figure stays registered); matplotlib is imported only when a figure is made.
 """
 
 from __future__ import annotations
@@ -15,12 +15,9 @@ __all__ = ["plot_receptance", "plot_dispersion_map"]
 
 
 def _figure(figsize):
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from railvib import plots
 
-    fig = Figure(figsize=figsize)
-    FigureCanvasAgg(fig)
-    return fig
+    return plots.new_figure(figsize, layout=None)
 
 
 def plot_receptance(f, receptance, distances, *, title: str | None = None,
