@@ -419,9 +419,9 @@ def _overflow_cause(F=None, Y=None, T=None, S=None):
                  f"largest |S_FF| = {largest(S):.3g} N^2/Hz" if S is not None else "",
                  f"largest |Y| = {largest(Y):.3g} m/s/N" if Y is not None else "",
                  f"T = {T!r} s" if T is not None else ""]
-        return (", ".join(s for s in sizes if s) + f": the squared spectra exceed the float64 range "
-                f"(about {sys.float_info.max:.3g}); forces this large are not physical (check their "
-                "units and scale) or T is too short")
+        return (", ".join(s for s in sizes if s) + ": the products or squares of the spectra exceed the "
+                f"float64 range (about {sys.float_info.max:.3g}); forces this large are not physical "
+                "(check their units and scale) or T is too short")
     return cause
 
 
