@@ -52,6 +52,7 @@ import numpy as np
 from scipy import optimize, special
 
 from railvib import _validate as v
+from railvib.errors import ConvergenceError
 from railvib.ground import _stiffness as st
 from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
 
@@ -761,34 +762,68 @@ class LayeredHalfspace(GroundModel):
         """
         return self.flexibility(f, k)["zz"]
 
-    def _det_function(self, omega, sh):
-        """Real, normalised determinant of the undamped global stiffness at (omega, k)."""
-        sub = [(lay.thickness, complex(lay.cp), complex(lay.cs), lay.rho) for lay in self.layers[:-1]]
-        hs_l = self.layers[-1]
-        hs = (complex(hs_l.cp), complex(hs_l.cs), hs_l.rho)
-        mu_ref = hs_l.rho * hs_l.cs ** 2
-
-        def det(kk):
-            kk = np.atleast_1d(np.asarray(kk, dtype=float))
-            om = np.full(kk.shape, omega)
-            if sh:
-                kg = st.global_sh_stiffness(kk, om, sub, hs)
-            else:
-                kg = st.global_psv_stiffness(kk, om, sub, hs)
-            n = kg.shape[1]
-            return np.linalg.det(kg / (mu_ref * kk[:, None, None])).real, n
-
-        return det
+    def _elastic_layers(self):
+        """``(thickness, cp, cs, rho)`` of every layer (thickness None for the half-space),
+        real wave speeds: the elastic medium, loss factors ignored."""
+        return tuple((lay.thickness, lay.cp, lay.cs, lay.rho) for lay in self.layers)
 
     def dispersion_curves(self, f, n_modes: int = 1, wave_type: str = "rayleigh",
                           n_scan: int = 2000) -> np.ndarray:
         """Modal dispersion curves: phase speeds of the surface-wave modes.
 
-        Roots of the determinant of the global stiffness matrix of the
-        UNDAMPED medium (loss factors set to zero) for real wavenumbers with
-        phase speed below the half-space shear speed (the trapped, i.e.
-        non-leaky, modes).  Poles of the determinant (fixed-interface layer
-        resonances) are recognised and rejected.
+        What is computed
+        ----------------
+        The modes of the ELASTIC medium: the loss factors are ignored (the
+        real wave speeds ``cp``, ``cs`` of the layers are used).  They are the
+        real roots ``c`` of the secular function of the layered half-space for
+        phase speeds below the shear speed of the half-space (the trapped, i.e.
+        non-leaky, modes).  With damping the modal wavenumbers are complex and
+        the peaks of :meth:`dispersion_map` broaden and shift; for a
+        homogeneous half-space the damped phase speed ``omega / Re k`` is the
+        elastic one times ``1 / Re (1 + 1j eta)^(-1/2)``, about
+        ``1 + 3 eta^2 / 8`` (+0.4 % at eta = 0.1).
+
+        The secular function is the determinant of the global matrix of the
+        wave amplitudes (free-surface tractions, continuity of displacement
+        and traction at every interface, only down-going waves in the
+        half-space) of the project's partial waves
+        (:mod:`railvib.ground._stiffness`).  Down-going waves are referred to
+        the top of their layer and up-going waves to its bottom, so only
+        decaying (or unimodular) exponentials appear and high frequencies or
+        thick layers cannot overflow.  Unlike the determinant of the assembled
+        stiffness matrix it has no poles (at the fixed-interface resonances of
+        the layers, where a root next to a pole gives no sign change and is
+        lost).  Scaled by ``exp(1j Im(nu) h) / nu`` per layer and partial wave
+        it is real, continuous through the layers' P and S speeds and has no
+        spurious zeros there.
+
+        Root search
+        -----------
+        At each frequency the function is sampled at ``n_scan`` uniform phase
+        speeds from ``0.6 min(cs)`` to the half-space shear speed, 40 more
+        approaching it geometrically (where modes cut on), and, for every
+        layer, where the vertical phase of its S (and P) waves advances by
+        pi/12 (at high frequency the higher modes crowd just above a layer's
+        wave speed, ``c - cs ~ cs (n pi cs / (omega h))^2 / 2``).  Sign changes
+        are refined by bisection to 1e-12 relative.  Two roots between two
+        samples (no sign change) are caught where ``|det|`` has a local
+        minimum without a sign change: the extremum there is located (golden
+        section) and, if it crosses zero, both roots are refined.  A frequency
+        with fewer roots than a lower one is scanned again, 8 times finer.
+
+        Mode ordering: at each frequency the roots in increasing phase speed,
+        mode 0 (the slowest) being the fundamental mode.  A mode that does not
+        exist at a frequency (below its cut-off frequency) is NaN there; the
+        next mode is not moved down into its place.  (Where the half-space is
+        not the fastest material, a trapped mode can become leaky above some
+        frequency; the numbering then counts the trapped modes.)
+
+        Validation (tests/test_dispersion.py): against disba (Herrmann's
+        surf96: Dunkin's delta matrix for Rayleigh, Haskell-Thomson for Love
+        waves) on 4 m of (cp 300, cs 150 m/s) over (700, 350 m/s) and on the
+        thesis' two-layer ground, modes 0-2, 2 Hz-1 kHz: within 1e-4 (the two
+        codes agree to ~1e-6); the Rayleigh speed of a homogeneous half-space
+        (:func:`rayleigh_speed`) to 1e-9.
 
         Parameters
         ----------
@@ -799,7 +834,7 @@ class LayeredHalfspace(GroundModel):
         wave_type : {"rayleigh", "love"}
             P-SV (Rayleigh) or SH (Love) modes.
         n_scan : int
-            Points of the sign-change scan in slowness per frequency.
+            Uniform points of the scan in phase speed per frequency (>= 16).
 
         Returns
         -------
@@ -810,33 +845,300 @@ class LayeredHalfspace(GroundModel):
         n_modes = v.positive_int("n_modes", n_modes)
         wave_type = v.one_of("wave_type", wave_type, ("rayleigh", "love"))
         n_scan = v.positive_int("n_scan", n_scan)
-        cps, css = self._speeds()
+        if n_scan < 16:
+            v._fail("n_scan", n_scan, "must be >= 16")
+        layers = self._elastic_layers()
+        sh = wave_type == "love"
         c_hs = self.layers[-1].cs
-        c_lo = _SLOWEST * css.min()
+        c_lo = _SLOWEST * min(lay.cs for lay in self.layers)
+        omega = 2.0 * np.pi * freq
+
+        def fun(c, om):
+            return _secular(c, om, layers, sh)
+
+        def grids(om, n):
+            return [_phase_speed_grid(c_lo, c_hs, n, o, layers, sh) for o in om]
+
+        roots = _secular_roots(fun, omega, grids(omega, n_scan), n_modes)
+        # trapped modes do not normally disappear with increasing frequency: a frequency
+        # with fewer roots than a lower one is scanned again, 8 times finer
+        order = np.argsort(freq, kind="stable")
+        counts = np.array([r.size for r in roots])[order]
+        short = order[counts < np.maximum.accumulate(counts)]
+        if short.size:
+            fine = _secular_roots(fun, omega[short], grids(omega[short], 8 * n_scan), n_modes)
+            for i, r in zip(short, fine):
+                roots[i] = r
         out = np.full((freq.size, n_modes), np.nan)
-        for i, fr in enumerate(freq):
-            om = 2.0 * np.pi * fr
-            det = self._det_function(om, wave_type == "love")
-            # slowness grid from just above 1/c_hs to 1/c_lo
-            s_grid = np.linspace(1.0 / c_hs * (1.0 + 1e-7), 1.0 / c_lo, n_scan)
-            kk = om * s_grid
-            vals = det(kk)[0]
-            roots = []
-            for j in range(kk.size - 1):
-                fa, fb = vals[j], vals[j + 1]
-                if fa == 0.0:
-                    roots.append(kk[j])
-                    continue
-                if np.sign(fa) == np.sign(fb):
-                    continue
-                root = optimize.brentq(lambda x: det(x)[0][0], kk[j], kk[j + 1],
-                                       xtol=1e-14 * kk[j + 1], rtol=1e-14)
-                froot = abs(det(root)[0][0])
-                if froot < 1e-6 * min(abs(fa), abs(fb)) or froot < 1e-9:
-                    roots.append(root)
-            roots = sorted(roots, reverse=True)[:n_modes]
-            out[i, :len(roots)] = om / np.asarray(roots)
+        for i, r in enumerate(roots):
+            out[i, :r.size] = r
         return out
+
+
+# --------------------------------------------------------------------------
+# secular function of the modes and its roots
+# --------------------------------------------------------------------------
+
+#: relative distance to a layer's P or S speed within which a phase speed is moved
+#: off it (the scaled secular function is continuous there but evaluates 0/0)
+_BRANCH_GAP = 1e-9
+
+
+def _off_branch_points(c, layers):
+    """Phase speeds moved off the layers' wave speeds by a relative 2e-9 (see _BRANCH_GAP)."""
+    c = np.array(c, dtype=float)
+    for _h, cp, cs, _rho in layers:
+        for w in (cp, cs):
+            near = np.abs(c - w) < _BRANCH_GAP * w
+            c[near] = w * (1.0 + 2.0 * _BRANCH_GAP)
+    return c
+
+
+def _assemble_global(down, up, expo, hs_down, n_traction):
+    """Global matrix of the wave amplitudes, shape (N, n, n).
+
+    ``down[j]``, ``up[j]``: state vectors (N, n_state, n_w) of layer j's
+    down-going waves at the top of the layer and up-going waves at its
+    bottom; ``expo[j]`` (N, n_w): ``exp(-nu h)``; ``hs_down`` the half-space's
+    down-going waves at its top.  The state is (displacements, tractions);
+    rows: the ``n_traction`` free-surface tractions, then the continuity of the
+    state at each interface (upper side minus lower side).  Columns per layer:
+    down-going then up-going amplitudes, then the half-space's.
+    """
+    n_pts, n_state, n_w = hs_down.shape
+    m = len(down)
+    n = 2 * n_w * m + n_w
+    g = np.zeros((n_pts, n, n), dtype=complex)
+    tr = slice(n_state - n_traction, n_state)
+    for j in range(m):
+        e = expo[j][:, None, :]
+        top = np.concatenate([down[j], up[j] * e], axis=2)
+        bottom = np.concatenate([down[j] * e, up[j]], axis=2)
+        cols = slice(2 * n_w * j, 2 * n_w * (j + 1))
+        if j == 0:
+            g[:, :n_traction, cols] = top[:, tr, :]
+        else:
+            r0 = n_traction + n_state * (j - 1)
+            g[:, r0:r0 + n_state, cols] = -top
+        r0 = n_traction + n_state * j
+        g[:, r0:r0 + n_state, cols] = bottom
+    cols = slice(2 * n_w * m, n)
+    if m == 0:
+        g[:, :, cols] = hs_down[:, tr, :]
+    else:
+        r0 = n_traction + n_state * (m - 1)
+        g[:, r0:r0 + n_state, cols] = -hs_down
+    return g
+
+
+def _layer_scale(nu, k, thickness):
+    """``exp(1j Im(nu) h) / (nu / k)`` for each partial wave of a layer, multiplied.
+
+    Removes the odd dependence of the determinant on each ``nu`` (the
+    down- and up-going waves swap when nu changes sign) and its unimodular
+    phase where the wave propagates vertically: what is left is real and
+    differs from an even function of the ``nu`` (analytic in ``nu^2``, so
+    without a zero at ``nu = 0``) by the positive factor ``exp(-Re(nu) h)``,
+    which keeps it bounded.
+    """
+    out = np.ones(k.shape, dtype=complex)
+    for q in range(nu.shape[1]):
+        out *= np.exp(1j * nu[:, q].imag * thickness) / (nu[:, q] / k)
+    return out
+
+
+def _psv_partial_waves(k, omega, cp, cs, rho, mu_ref):
+    """Scaled state vectors of the P and SV partial waves of one layer (elastic).
+
+    The partial waves of :func:`railvib.ground._stiffness._psv_wave_fields`
+    with the state ``(u_L, u_z, sigma_zL, sigma_zz)`` scaled by
+    ``(1, -1j, 1/(mu_ref k), -1j/(mu_ref k)) / k`` and the P-wave amplitudes by
+    1j, which makes them real for real ``nu``: with ``p = nu_p/k``,
+    ``q = nu_s/k``, ``g = mu/mu_ref``, ``b = 2 - (c/cs)^2``, the down-going
+    waves at their reference are ``P: (1, -p, -2 g p, g b)``,
+    ``SV: (q, -1, -g b, 2 g q)``, and the up-going ones ``R (down) diag(1, -1)``
+    with ``R = diag(1, -1, -1, 1)``.
+
+    Returns ``nu`` (N, 2), down-going and up-going states (N, 4, 2).
+    """
+    nu = np.stack([st.vertical_wavenumber(k, omega / cp), st.vertical_wavenumber(k, omega / cs)], 1)
+    p, q = nu[:, 0] / k, nu[:, 1] / k
+    g = rho * cs * cs / mu_ref
+    gb = g * (2.0 - (omega / (k * cs)) ** 2)
+    down = np.empty((k.size, 4, 2), dtype=complex)
+    down[:, :, 0] = np.stack([np.ones_like(p), -p, -2.0 * g * p, gb * np.ones_like(p)], 1)
+    down[:, :, 1] = np.stack([q, -np.ones_like(q), -gb * np.ones_like(q), 2.0 * g * q], 1)
+    up = down * np.array([1.0, -1.0, -1.0, 1.0])[None, :, None] * np.array([1.0, -1.0])
+    return nu, down, up
+
+
+def _sh_partial_waves(k, omega, cs, rho, mu_ref):
+    """Scaled states ``(u_T, sigma_zT / (mu_ref k))`` of the SH partial waves of one layer:
+    down-going ``(1, -g q)``, up-going ``(1, g q)`` (``q = nu_s / k``, ``g = mu / mu_ref``).
+
+    Returns ``nu`` (N, 1), down-going and up-going states (N, 2, 1).
+    """
+    nu = st.vertical_wavenumber(k, omega / cs)[:, None]
+    gq = (rho * cs * cs / mu_ref) * nu / k[:, None]
+    one = np.ones_like(gq)
+    return nu, np.stack([one, -gq], 1), np.stack([one, gq], 1)
+
+
+def _secular(c, omega, layers, sh):
+    """Real secular function of the P-SV (Rayleigh) or SH (Love) modes at phase speeds c, (N,).
+
+    ``layers``: ``(thickness, cp, cs, rho)`` from the surface down, the last
+    (thickness None) the half-space, real (elastic) speeds.  The determinant
+    of :func:`_assemble_global` times :func:`_layer_scale` of every layer:
+    real up to rounding (the imaginary part is dropped).
+    """
+    c = _off_branch_points(c, layers)
+    k = omega / c
+    mu_ref = layers[-1][3] * layers[-1][2] ** 2
+
+    def waves(cp, cs, rho):
+        if sh:
+            return _sh_partial_waves(k, omega, cs, rho, mu_ref)
+        return _psv_partial_waves(k, omega, cp, cs, rho, mu_ref)
+
+    down, up, expo = [], [], []
+    scale = np.ones(k.shape, dtype=complex)
+    for h, cp, cs, rho in layers[:-1]:
+        nu, dn, upw = waves(cp, cs, rho)
+        down.append(dn)
+        up.append(upw)
+        expo.append(np.exp(-nu * h))
+        scale *= _layer_scale(nu, k, h)
+    hs_down = waves(*layers[-1][1:])[1]
+    n_traction = 1 if sh else 2
+    det = np.linalg.det(_assemble_global(down, up, expo, hs_down, n_traction)) * scale
+    return det.real
+
+
+#: largest step of the vertical phase ``omega h sqrt(1/c_w^2 - 1/c^2)`` of any layer and
+#: wave between two samples of the root scan, rad
+_PHASE_STEP = np.pi / 12.0
+
+
+def _phase_speed_grid(c_lo, c_hs, n_scan, omega, layers, sh):
+    """Increasing phase speeds from c_lo to just below c_hs for the root scan at omega.
+
+    ``n_scan`` uniform points; 40 more approaching c_hs geometrically (to
+    1e-10 c_hs), where modes cut on; and, for every layer and wave speed
+    ``c_w`` (cs, and cp for P-SV) below c_hs, the speeds at which the vertical
+    phase ``omega h sqrt(1/c_w^2 - 1/c^2)`` steps by _PHASE_STEP: at high
+    frequency the higher modes crowd just above the layers' wave speeds
+    (``c - c_w ~ c_w (n pi c_w / (omega h))^2 / 2``), far closer than any
+    uniform grid.
+    """
+    uniform = np.linspace(c_lo, c_hs, n_scan)[:-1]
+    gap = (c_hs - c_lo) / (n_scan - 1)
+    parts = [uniform, c_hs - np.geomspace(gap, 1e-10 * c_hs, 41)[1:]]
+    for h, cp, cs, _rho in layers[:-1]:
+        for c_w in ((cs,) if sh else (cs, cp)):
+            if c_w >= c_hs:
+                continue
+            phase_max = omega * h * math.sqrt(1.0 / c_w ** 2 - 1.0 / c_hs ** 2)
+            phase = np.arange(1.0, phase_max / _PHASE_STEP) * _PHASE_STEP
+            parts.append(1.0 / np.sqrt(1.0 / c_w ** 2 - (phase / (omega * h)) ** 2))
+    return np.unique(np.concatenate(parts))
+
+
+#: points per batch of secular-function evaluations (memory ~ 600 bytes x dofs^2 each)
+_SECULAR_BATCH = 20000
+#: relative width to which the roots are refined
+_ROOT_RTOL = 1e-12
+
+
+def _batched(fun, c, omega):
+    """``fun(c, omega)`` over flat arrays, evaluated in batches of _SECULAR_BATCH."""
+    out = np.empty(c.shape)
+    for s in range(0, c.size, _SECULAR_BATCH):
+        out[s:s + _SECULAR_BATCH] = fun(c[s:s + _SECULAR_BATCH], omega[s:s + _SECULAR_BATCH])
+    if not np.all(np.isfinite(out)):  # pragma: no cover - bounded by construction
+        raise ConvergenceError("dispersion_curves: the secular function is not finite at some "
+                               "phase speeds; the root search cannot proceed")
+    return out
+
+
+def _secular_roots(fun, omega, grids, n_roots):
+    """The lowest ``n_roots`` roots in phase speed of ``fun(c, omega)`` at each omega.
+
+    ``fun`` maps flat arrays (c, omega) to the real secular function;
+    ``grids[i]`` is the increasing sampling grid at ``omega[i]``.  Sign
+    changes between samples are brackets.  Where ``|fun|`` has a local
+    minimum without a sign change on either side (two roots between samples,
+    or a near miss), the extremum between the neighbouring samples is located
+    (golden section); if it has the opposite sign it splits the interval into
+    two brackets.  All brackets are refined together by bisection to a
+    relative width _ROOT_RTOL.
+
+    Returns a list (one per omega) of increasing root arrays (at most n_roots).
+    """
+    row = np.concatenate([np.full(g.size, i) for i, g in enumerate(grids)])
+    c = np.concatenate(grids)
+    vals = _batched(fun, c, omega[row])
+    pos = vals > 0.0
+    same_row = row[1:] == row[:-1]
+    change = (pos[1:] != pos[:-1]) & same_row  # interval (c_j, c_j+1] holds a root
+    # only the intervals below the n_roots-th sign change of their row matter
+    before = np.cumsum(change) - change
+    start = np.searchsorted(row[:-1], np.arange(omega.size))
+    relevant = same_row & (before - before[np.minimum(start, before.size - 1)][row[:-1]] < n_roots)
+    change &= relevant
+    mag = np.abs(vals)
+    dip = np.zeros(c.size, dtype=bool)
+    dip[1:-1] = (relevant[:-1] & relevant[1:] & ~change[:-1] & ~change[1:]
+                 & (mag[1:-1] <= mag[:-2]) & (mag[1:-1] < mag[2:]))
+    j_b = np.nonzero(change)[0]
+    row_b, lo, hi, f_lo_pos = row[j_b], c[j_b], c[j_b + 1], pos[j_b]
+    j_d = np.nonzero(dip)[0]  # a dip at sample j: the interval (c_j-1, c_j+1)
+    if j_d.size:
+        row_d, sgn = row[j_d], np.where(pos[j_d], 1.0, -1.0)
+        a, b = c[j_d - 1], c[j_d + 1]
+        x = _golden_minimum(lambda xx: sgn * fun(xx, omega[row_d]), a, b)
+        split = sgn * fun(x, omega[row_d]) < 0.0
+        row_b = np.concatenate([row_b, row_d[split], row_d[split]])
+        lo = np.concatenate([lo, a[split], x[split]])
+        hi = np.concatenate([hi, x[split], b[split]])
+        f_lo_pos = np.concatenate([f_lo_pos, (sgn > 0)[split], (sgn < 0)[split]])
+    roots = _bisect(fun, omega[row_b], lo, hi, f_lo_pos)
+    return [np.sort(roots[row_b == i])[:n_roots] for i in range(omega.size)]
+
+
+def _bisect(fun, omega, lo, hi, f_lo_pos):
+    """Roots in the brackets [lo, hi] (fun(lo) > 0 where f_lo_pos), all at once."""
+    lo, hi = lo.copy(), hi.copy()
+    for _ in range(200):
+        if lo.size == 0 or np.all(hi - lo <= _ROOT_RTOL * hi):
+            break
+        mid = 0.5 * (lo + hi)
+        same = (fun(mid, omega) > 0.0) == f_lo_pos
+        lo = np.where(same, mid, lo)
+        hi = np.where(same, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+_GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
+
+
+def _golden_minimum(fun, a, b):
+    """Location of the minimum of ``fun`` in each interval [a, b] (golden section, all at once)."""
+    a, b = a.copy(), b.copy()
+    x1 = a + _GOLDEN * (b - a)
+    x2 = b - _GOLDEN * (b - a)
+    f1, f2 = fun(x1), fun(x2)
+    for _ in range(200):
+        if np.all(b - a <= _ROOT_RTOL * b):
+            break
+        left = f1 < f2  # the minimum is in [a, x2]
+        b = np.where(left, x2, b)
+        a = np.where(left, a, x1)
+        x_new = np.where(left, a + _GOLDEN * (b - a), b - _GOLDEN * (b - a))
+        f_new = fun(x_new)
+        x1, x2, f1, f2 = (np.where(left, x_new, x2), np.where(left, x1, x_new),
+                          np.where(left, f_new, f2), np.where(left, f1, f_new))
+    return 0.5 * (a + b)
 
 
 # --------------------------------------------------------------------------
