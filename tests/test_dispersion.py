@@ -177,3 +177,10 @@ def test_root_search_finds_two_roots_between_two_samples():
         np.testing.assert_allclose(r, [100.3, 100.31], rtol=1e-10)
     # with a single root requested only the lower one
     assert _secular_roots(fun, np.array([1.0]), [grid], 1)[0].size == 1
+
+
+@pytest.mark.parametrize("kwargs, name", [({"n_scan": 8}, "n_scan"), ({"n_modes": 0}, "n_modes"),
+                                          ({"wave_type": "scholte"}, "wave_type")])
+def test_bad_arguments_name_the_parameter(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        ground("soft").dispersion_curves([10.0], **kwargs)
