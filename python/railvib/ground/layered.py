@@ -805,7 +805,7 @@ class LayeredHalfspace(GroundModel):
         layer, where the vertical phase of its S (and P) waves advances by
         pi/12 (at high frequency the higher modes crowd just above a layer's
         wave speed, ``c - cs ~ cs (n pi cs / (omega h))^2 / 2``).  Sign changes
-        are refined by bisection to 1e-12 relative.  Two roots between two
+        are refined (Illinois regula falsi) to 1e-12 relative.  Two roots between two
         samples (no sign change) are caught where ``|det|`` has a local
         minimum without a sign change: the extremum there is located (golden
         section) and, if it crosses zero, both roots are refined.  A frequency
@@ -1048,6 +1048,9 @@ def _phase_speed_grid(c_lo, c_hs, n_scan, omega, layers, sh):
 _SECULAR_BATCH = 20000
 #: relative width to which the roots are refined
 _ROOT_RTOL = 1e-12
+#: relative width to which a minimum of |det| between two samples is located: two roots
+#: closer than this are taken for a double root (a tangency), i.e. neither is reported
+_DIP_RTOL = 1e-9
 
 
 def _batched(fun, c, omega):
@@ -1070,7 +1073,7 @@ def _secular_roots(fun, omega, grids, n_roots):
     minimum without a sign change on either side (two roots between samples,
     or a near miss), the extremum between the neighbouring samples is located
     (golden section); if it has the opposite sign it splits the interval into
-    two brackets.  All brackets are refined together by bisection to a
+    two brackets.  All brackets are refined together (Illinois method) to a
     relative width _ROOT_RTOL.
 
     Returns a list (one per omega) of increasing root arrays (at most n_roots).
@@ -1091,32 +1094,48 @@ def _secular_roots(fun, omega, grids, n_roots):
     dip[1:-1] = (relevant[:-1] & relevant[1:] & ~change[:-1] & ~change[1:]
                  & (mag[1:-1] <= mag[:-2]) & (mag[1:-1] < mag[2:]))
     j_b = np.nonzero(change)[0]
-    row_b, lo, hi, f_lo_pos = row[j_b], c[j_b], c[j_b + 1], pos[j_b]
+    row_b, lo, hi, f_lo, f_hi = row[j_b], c[j_b], c[j_b + 1], vals[j_b], vals[j_b + 1]
     j_d = np.nonzero(dip)[0]  # a dip at sample j: the interval (c_j-1, c_j+1)
     if j_d.size:
         row_d, sgn = row[j_d], np.where(pos[j_d], 1.0, -1.0)
         a, b = c[j_d - 1], c[j_d + 1]
         x = _golden_minimum(lambda xx: sgn * fun(xx, omega[row_d]), a, b)
-        split = sgn * fun(x, omega[row_d]) < 0.0
+        f_x = fun(x, omega[row_d])
+        split = sgn * f_x < 0.0
         row_b = np.concatenate([row_b, row_d[split], row_d[split]])
         lo = np.concatenate([lo, a[split], x[split]])
         hi = np.concatenate([hi, x[split], b[split]])
-        f_lo_pos = np.concatenate([f_lo_pos, (sgn > 0)[split], (sgn < 0)[split]])
-    roots = _bisect(fun, omega[row_b], lo, hi, f_lo_pos)
+        f_lo = np.concatenate([f_lo, vals[j_d - 1][split], f_x[split]])
+        f_hi = np.concatenate([f_hi, f_x[split], vals[j_d + 1][split]])
+    roots = _illinois(fun, omega[row_b], lo, hi, f_lo, f_hi)
     return [np.sort(roots[row_b == i])[:n_roots] for i in range(omega.size)]
 
 
-def _bisect(fun, omega, lo, hi, f_lo_pos):
-    """Roots in the brackets [lo, hi] (fun(lo) > 0 where f_lo_pos), all at once."""
-    lo, hi = lo.copy(), hi.copy()
+def _illinois(fun, omega, lo, hi, f_lo, f_hi):
+    """Roots in the brackets [lo, hi] (``f_lo``, ``f_hi`` of opposite signs), all at once.
+
+    Regula falsi with the Illinois modification (the value at an end kept
+    twice in a row is halved), which keeps the bracket and converges
+    superlinearly; until every bracket is narrower than _ROOT_RTOL relative.
+    """
+    lo, hi, f_lo, f_hi = lo.copy(), hi.copy(), f_lo.copy(), f_hi.copy()
+    kept = np.zeros(lo.shape, dtype=int)  # +1: lo kept last time, -1: hi kept
     for _ in range(200):
-        if lo.size == 0 or np.all(hi - lo <= _ROOT_RTOL * hi):
+        active = (hi - lo > _ROOT_RTOL * hi) & (f_lo != 0.0) & (f_hi != 0.0)
+        if not np.any(active):
             break
-        mid = 0.5 * (lo + hi)
-        same = (fun(mid, omega) > 0.0) == f_lo_pos
-        lo = np.where(same, mid, lo)
-        hi = np.where(same, hi, mid)
-    return 0.5 * (lo + hi)
+        x = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        x = np.where(active & (x > lo) & (x < hi), x, 0.5 * (lo + hi))
+        f_x = np.zeros_like(x)
+        f_x[active] = fun(x[active], omega[active])
+        left = active & ((f_x > 0.0) == (f_lo > 0.0)) & (f_x != 0.0)  # x replaces lo
+        right = active & ~left
+        f_hi = np.where(left & (kept == -1), 0.5 * f_hi, f_hi)
+        f_lo = np.where(right & (kept == 1), 0.5 * f_lo, f_lo)
+        lo, f_lo = np.where(left, x, lo), np.where(left, f_x, f_lo)
+        hi, f_hi = np.where(right, x, hi), np.where(right, f_x, f_hi)
+        kept = np.where(left, -1, np.where(right, 1, kept))
+    return np.where(f_lo == 0.0, lo, np.where(f_hi == 0.0, hi, 0.5 * (lo + hi)))
 
 
 _GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))
@@ -1129,7 +1148,7 @@ def _golden_minimum(fun, a, b):
     x2 = b - _GOLDEN * (b - a)
     f1, f2 = fun(x1), fun(x2)
     for _ in range(200):
-        if np.all(b - a <= _ROOT_RTOL * b):
+        if np.all(b - a <= _DIP_RTOL * b):
             break
         left = f1 < f2  # the minimum is in [a, x2]
         b = np.where(left, x2, b)
