@@ -29,6 +29,7 @@ import railvib.presets
 import railvib.roughness
 import railvib.track
 from railvib import cli, report
+from railvib.io import OUTPUT_MARKER
 
 EXPECTED_FILES = {
     "receptance.png", "receptance.csv", "mobility.png", "mobility.csv",
@@ -90,7 +91,7 @@ def test_help(capsys):
 
 def test_example_writes_all_files(example):
     out, stdout, stderr = example
-    assert {p.name for p in out.iterdir()} == EXPECTED_FILES
+    assert {p.name for p in out.iterdir()} == EXPECTED_FILES | {OUTPUT_MARKER}
     assert stderr == ""
     assert "pinned-pinned" in stdout and str(out) in stdout
     for name in EXPECTED_FILES:
@@ -270,7 +271,7 @@ def test_rerun_replaces_a_previous_report(tmp_path):
     (out / "stale.txt").write_text("from an older run")
     code, _, err = run_main(["example", "--out", str(out), "--fmax", "300"])
     assert code == 0, err
-    assert {p.name for p in out.iterdir()} == EXPECTED_FILES
+    assert {p.name for p in out.iterdir()} == EXPECTED_FILES | {OUTPUT_MARKER}
     assert json.loads((out / "summary.json").read_text())["inputs"]["speed_m_per_s"] == 13.9
     assert [p.name for p in tmp_path.iterdir()] == ["report"]
 
@@ -348,7 +349,7 @@ def test_console_script_version_and_example(tmp_path):
     done = subprocess.run([exe, "example", "--out", str(out), "--speed", "13.9"],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert {p.name for p in out.iterdir()} == EXPECTED_FILES
+    assert {p.name for p in out.iterdir()} == EXPECTED_FILES | {OUTPUT_MARKER}
     _, _, cols = read_csv(out / "receptance.csv")
     f = cols["frequency"]
     window = (f > 250) & (f < 600)

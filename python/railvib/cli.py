@@ -14,13 +14,17 @@ Each subcommand parses its arguments and calls one library function (the
 physics and validation live in the library.  Errors in the input (bad values,
 an unusable output path) print one line ``railvib <command>: error: ...`` on
 stderr and exit with status 2; numerical failures (:class:`railvib.RailvibError`)
-exit with status 1.  :func:`main` returns the exit status instead of raising
+exit with status 1.  Ctrl-C (SIGINT) and SIGTERM stop a command within about a
+second at any stage, with no worker process and no partial output left, and exit
+with status 130 and 143 (128 + the signal number).  :func:`main` returns the exit status instead of raising
 SystemExit, so it can be called in-process: ``main(["example", "--out", d])``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from pathlib import Path
 
@@ -117,7 +121,10 @@ def _run_scenario(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
-    cache = GroundCache(args.cache) if args.cache else None
+    try:
+        cache = GroundCache(args.cache) if args.cache else None
+    except (ValueError, OSError) as exc:
+        raise ValueError(f"--cache {args.cache}: {_one_line(exc)}") from None
     result = run.run_scenario(s, args.out, progress=not args.quiet, workers=args.workers, cache=cache)
     levels = result.response.band_levels_passage
     if levels is None:
@@ -167,9 +174,34 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, usage errors
         return exc.code if isinstance(exc.code, int) else (EXIT_OK if exc.code is None
                                                            else EXIT_USAGE)
-    from railvib.errors import RailvibError
+    from railvib import _lifecycle
 
     prog = f"railvib {args.command}"
+    with _lifecycle.handle_signals(lambda signum: _interrupted_line(prog, signum)):
+        status = _handle(args, prog)
+    if argv is None and status in _SIGNAL_STATUS and _lifecycle.stopped_by_signal():
+        # The railvib command itself, stopped by a signal after its clean-up: end now
+        # rather than spend a second tearing down the interpreter.
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
+    return status
+
+
+_SIGNAL_STATUS = (128 + 2, 128 + 15)
+
+
+def _interrupted_line(prog: str, signum: int) -> str:
+    import signal
+
+    what = "interrupted" if signum == signal.SIGINT else "terminated"
+    return f"{prog}: {what} ({signal.Signals(signum).name}); no output written"
+
+
+def _handle(args, prog: str) -> int:
+    from railvib.errors import RailvibError
+
     try:
         return args.handler(args)
     except ValueError as exc:
@@ -191,9 +223,12 @@ def main(argv: list[str] | None = None) -> int:
     except RuntimeError as exc:  # e.g. an error raised by the Rust core
         print(f"{prog}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILURE
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (railvib._lifecycle.Interrupted)
+        import signal
+
+        signum = getattr(exc, "signum", signal.SIGINT)
+        print(_interrupted_line(prog, signum), file=sys.stderr, flush=True)
+        return 128 + signum
 
 
 def _one_line(exc: BaseException) -> str:

@@ -3,9 +3,17 @@
 Every command that writes a folder of results builds it in a hidden
 temporary sibling directory and renames it into place only when complete
 (:func:`atomic_folder`), so an interrupted run leaves either the previous
-folder or the new one, never a half-written one.  An existing folder is
-replaced only if it is empty or is itself a railvib report (its
-``summary.json`` has ``"generator": "railvib report"``).
+folder or the new one, never a half-written one.  Every folder railvib writes
+holds a small marker file, :data:`OUTPUT_MARKER`; an existing folder is
+replaced only if it is empty or is itself a railvib output (it has the marker,
+or, written by an older railvib, a ``summary.json`` with ``"generator":
+"railvib report"``).  The working directory, its ancestors and the home
+directory are never accepted as an output folder.
+
+The temporary folder's marker names the process writing it (PID, its start
+time and the host), so that a later run can tell the folder of a killed run
+from one still being written and remove only the former
+(:func:`remove_stale_temp_folders`).
 """
 
 from __future__ import annotations
@@ -17,15 +25,24 @@ import json
 import math
 import os
 import shutil
+import socket
+import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["REPORT_GENERATOR", "atomic_folder", "write_csv", "write_json", "jsonable"]
+from railvib import _lifecycle
+
+__all__ = ["REPORT_GENERATOR", "OUTPUT_MARKER", "atomic_folder", "remove_stale_temp_folders",
+           "write_csv", "write_json", "jsonable"]
 
 #: Value of ``summary.json["generator"]`` marking a folder as a railvib report.
 REPORT_GENERATOR = "railvib report"
+
+#: Name of the marker file in every folder railvib writes (JSON: generator,
+#: railvib version, and the PID, process start time and host of the writer).
+OUTPUT_MARKER = ".railvib-output.json"
 
 
 def _format(value) -> str:
@@ -86,16 +103,37 @@ def _out_path(out_dir) -> Path:
     return Path(os.path.abspath(os.fspath(out_dir)))
 
 
+def _protected(out: Path) -> str | None:
+    """Why ``out`` may never be an output folder (working directory, its ancestors, home), or None."""
+    real = Path(os.path.realpath(out))
+    cwd = Path(os.path.realpath(os.getcwd()))
+    if real == cwd:
+        return "is the working directory"
+    if real in cwd.parents:
+        return "is an ancestor of the working directory"
+    with contextlib.suppress(RuntimeError, KeyError, OSError):
+        home = Path(os.path.realpath(Path.home()))
+        if real == home:
+            return "is the home directory"
+        if real in home.parents:
+            return "is an ancestor of the home directory"
+    return None
+
+
 def _check_target(out: Path) -> None:
     if out.name in ("", ".", ".."):
         raise ValueError(f"out_dir = {str(out)!r}: must name a folder to create")
+    reason = _protected(out)
+    if reason:
+        raise ValueError(f"out_dir = {str(out)!r}: {reason} (refusing to replace it); "
+                         "choose a new folder")
     if out.exists() or out.is_symlink():
         if not out.is_dir() or out.is_symlink():
             raise ValueError(f"out_dir = {str(out)!r}: exists and is not a folder")
         entries = list(out.iterdir())
         if entries and not _is_report(out):
-            raise ValueError(f"out_dir = {str(out)!r}: exists and is not a railvib report "
-                             "(refusing to replace it); choose a new folder")
+            raise ValueError(f"out_dir = {str(out)!r}: exists, is not empty and is not a railvib "
+                             "report (refusing to replace it); choose a new folder")
         return
     ancestor = out.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
@@ -106,12 +144,88 @@ def _check_target(out: Path) -> None:
         raise ValueError(f"out_dir = {str(out)!r}: no permission to write in {str(ancestor)!r}")
 
 
+def _read_marker(folder: Path) -> dict | None:
+    try:
+        with open(folder / OUTPUT_MARKER, encoding="utf-8") as fh:
+            marker = json.load(fh)
+    except (OSError, ValueError):
+        return None
+    return marker if isinstance(marker, dict) and marker.get("generator") == REPORT_GENERATOR else None
+
+
 def _is_report(folder: Path) -> bool:
+    """Whether ``folder`` was written by railvib (its marker, or an older railvib's summary.json)."""
+    if _read_marker(folder) is not None:
+        return True
     try:
         with open(folder / "summary.json", encoding="utf-8") as fh:
             return json.load(fh).get("generator") == REPORT_GENERATOR
     except (OSError, ValueError, AttributeError):
         return False
+
+
+def _process_start(pid: int) -> str | None:
+    """Start time of process ``pid`` (clock ticks since boot, Linux), or None if unknown."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _writer_record() -> dict:
+    from railvib import __version__
+
+    pid = os.getpid()
+    return {"generator": REPORT_GENERATOR, "railvib_version": __version__, "pid": pid,
+            "process_start": _process_start(pid), "hostname": socket.gethostname()}
+
+
+def _writer_is_dead(marker: dict) -> bool:
+    """Whether the process named by a temporary folder's marker has ended (False if unsure)."""
+    pid = marker.get("pid")
+    if not isinstance(pid, int) or pid <= 0 or marker.get("hostname") != socket.gethostname():
+        return False  # another machine sharing the folder: cannot tell
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass  # alive, another user's
+    start = marker.get("process_start")
+    now = _process_start(pid)
+    return start is not None and now is not None and start != now  # the PID was reused
+
+
+def remove_stale_temp_folders(out_dir, *, report=True) -> list[Path]:
+    """Remove the temporary folders of killed runs writing ``out_dir``; return them.
+
+    Only hidden ``.NAME.tmp-*`` siblings of ``out_dir`` whose marker names a
+    process of this host that has ended are removed; with ``report`` one line
+    on stderr says what was removed (and which such folders were left because
+    their writer is unknown).
+    """
+    out = _out_path(out_dir)
+    removed, unknown = [], []
+    with contextlib.suppress(OSError):
+        for path in sorted(out.parent.glob(f".{out.name}.tmp-*")):
+            if not path.is_dir() or path.is_symlink():
+                continue
+            marker = _read_marker(path)
+            if marker is None:
+                unknown.append(path)
+            elif _writer_is_dead(marker):
+                shutil.rmtree(path, ignore_errors=True)
+                if not path.exists():
+                    removed.append(path)
+    if report and removed:
+        print(f"railvib: removed {len(removed)} temporary folder(s) of interrupted runs: "
+              + ", ".join(p.name for p in removed) + f" (in {out.parent})", file=sys.stderr)
+    if report and unknown:
+        print(f"railvib: left {len(unknown)} temporary folder(s) of an unknown run: "
+              + ", ".join(p.name for p in unknown) + f" (in {out.parent}); remove them if no "
+              "railvib run is writing them", file=sys.stderr)
+    return removed
 
 
 def _umask() -> int:
@@ -127,12 +241,13 @@ def _replace_dir(tmp: Path, out: Path) -> None:
         return
     old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
     os.rmdir(old)
-    os.rename(out, old)
-    try:
-        os.rename(tmp, out)
-    except BaseException:
-        os.rename(old, out)
-        raise
+    with _lifecycle.critical():
+        os.rename(out, old)
+        try:
+            os.rename(tmp, out)
+        except BaseException:
+            os.rename(old, out)
+            raise
     shutil.rmtree(old, ignore_errors=True)
 
 
@@ -150,16 +265,23 @@ def atomic_folder(out_dir):
     """Context manager yielding a temporary folder that becomes ``out_dir`` on success.
 
     Missing parents are created; on any exception (including KeyboardInterrupt)
-    the temporary folder is removed and ``out_dir`` is left as it was.
+    the temporary folder is removed and ``out_dir`` is left as it was.  The
+    folder holds :data:`OUTPUT_MARKER` from the start (it names this process,
+    so that :func:`remove_stale_temp_folders` of a later run can remove the
+    folder should this process be killed); temporary folders of killed runs
+    writing the same ``out_dir`` are removed first.
     """
     out = _out_path(out_dir)
     _check_target(out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_temp_folders(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        yield tmp
-        os.chmod(tmp, 0o777 & ~_umask())
-        _replace_dir(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with _lifecycle.temp_folder_in_use(tmp):
+        try:
+            write_json(tmp / OUTPUT_MARKER, _writer_record())
+            yield tmp
+            os.chmod(tmp, 0o777 & ~_umask())
+            _replace_dir(tmp, out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise

@@ -50,6 +50,7 @@ from railvib import criteria as crit
 from railvib._progress import ProgressLine
 from railvib import hybrid, spectra
 from railvib.io import REPORT_GENERATOR, _check_target, _out_path, atomic_folder, write_csv, write_json
+from railvib.io import remove_stale_temp_folders
 
 __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report"]
 
@@ -158,15 +159,50 @@ def _ground_progress():
 
 
 def _ground_executor(workers: int | None):
-    """A process pool for the ground evaluation (``workers`` processes), or none."""
+    """A process pool for the ground evaluation (``workers`` processes), or none.
+
+    Leaving the ``with`` block normally waits for the workers; leaving it by an
+    exception (an error, Ctrl-C, SIGTERM turned into
+    :class:`railvib._lifecycle.Interrupted`) cancels the pending blocks and
+    kills the workers at once.  Workers ignore SIGINT (this process decides)
+    and die with this process, even when it is killed
+    (:func:`railvib._lifecycle.worker_initializer`).  On Linux they are forked:
+    the cheapest start (about 0.1 s against seconds for importing railvib again
+    in each "spawn" worker), safe because the compiled core runs in a forked
+    child (tests/test_fork_safety.py).
+    """
     import contextlib
+    import multiprocessing
     import os
-    from concurrent.futures import ProcessPoolExecutor
 
     n = os.cpu_count() or 1 if workers is None else workers
     if n <= 1:
         return contextlib.nullcontext(None)
-    return ProcessPoolExecutor(max_workers=n)
+    return _stoppable_pool(n, multiprocessing.get_context(
+        "fork" if sys.platform.startswith("linux") else None))
+
+
+def _stoppable_pool(n: int, context):
+    import contextlib
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from railvib import _lifecycle
+
+    @contextlib.contextmanager
+    def pool_block():
+        pool = ProcessPoolExecutor(max_workers=n, mp_context=context,
+                                   initializer=_lifecycle.worker_initializer,
+                                   initargs=(os.getpid(),))
+        with _lifecycle.pool_in_use(pool):
+            try:
+                yield pool
+            except BaseException:
+                _lifecycle.stop_pool(pool)
+                raise
+            pool.shutdown(wait=True)
+
+    return pool_block()
 
 
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,
@@ -186,6 +222,7 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
         raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario")
     if out_dir is not None:
         _check_target(_out_path(out_dir))
+        remove_stale_temp_folders(out_dir)
     stages = {}
     t0 = time.perf_counter()
     built = sc.build(scenario)
