@@ -122,3 +122,43 @@ def test_signal_during_the_ground_stage(tmp_path, signum):
                 os.kill(pid, signal.SIGKILL)
         proc.wait(timeout=30)
         proc.stdout.close()
+
+
+def test_signal_while_the_main_thread_is_inside_the_core(tmp_path):
+    """The 2.5D BE solver runs in this process, in the compiled core, where Python cannot
+    react to a signal until it returns: the watchdog removes the temporary folder and ends
+    the process itself."""
+    out = tmp_path / "out"
+    script = f"""
+import numpy as np
+from railvib import _lifecycle, io
+from railvib.ground import bem25d, ground
+model = bem25d.halfspace(ground("soft"), 1.0, 30.0)
+with _lifecycle.handle_signals(lambda signum: "stopped by the watchdog"):
+    with io.atomic_folder({str(out)!r}) as tmp:
+        (tmp / "part.txt").write_text("half")
+        print("computing", flush=True)
+        model.transfer_receptance(np.linspace(10.0, 30.0, 16), [0.0], [4.0])
+        print("finished", flush=True)
+"""
+    env = dict(os.environ, PYTHONPATH=str(Path(railvib.__file__).parents[1]))
+    proc = subprocess.Popen([sys.executable, "-W", "ignore", "-c", script], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True, env=env, cwd=tmp_path)
+    try:
+        seen = _read_until(proc.stdout, [b"computing"], time.monotonic() + 240)
+        assert b"computing" in seen, seen.decode(errors="replace")
+        time.sleep(0.2)  # inside the core by now
+        started = time.monotonic()
+        os.kill(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=30)
+        ended = time.monotonic() - started
+        text = _read_until(proc.stdout, [], time.monotonic() + 5).decode(errors="replace")
+        assert ended < EXIT_SECONDS, f"ended {ended:.2f} s after SIGTERM"
+        assert proc.returncode == 128 + signal.SIGTERM and "finished" not in text
+        assert "stopped by the watchdog" in text, text
+        assert list(tmp_path.iterdir()) == []  # the temporary folder is gone
+    finally:
+        if _alive(proc.pid):
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        proc.stdout.close()
