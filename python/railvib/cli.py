@@ -105,7 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--cache", metavar="CACHE_DIR",
-                     help="folder caching ground transfer functions between runs (optional)")
+                     help="folder caching ground transfer functions between runs (optional; "
+                          "every entry is checked, a damaged one is recomputed)")
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="processes for the ground evaluation (default: one per core)")
     run.set_defaults(handler=_run_scenario)
