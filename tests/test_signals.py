@@ -1,5 +1,6 @@
 """A real ``railvib run`` stopped during the ground stage by SIGINT, SIGTERM or SIGKILL
-ends at once and leaves no process (its pool workers die with it) and no folder."""
+(or by SIGTERM while writing its report) ends at once and leaves no process (its pool
+workers die with it) and no folder."""
 
 import os
 import select
@@ -80,8 +81,9 @@ def _read_until(stream, words, deadline) -> bytes:
     return text
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGKILL])
-def test_signal_during_the_ground_stage(tmp_path, signum):
+@pytest.mark.parametrize("stage, signum", [("ground", signal.SIGINT), ("ground", signal.SIGTERM),
+                                           ("ground", signal.SIGKILL), ("writing", signal.SIGTERM)])
+def test_signal_during_a_stage(tmp_path, stage, signum):
     (tmp_path / "small.toml").write_text(SCENARIO)
     out = tmp_path / "out"
     env = dict(os.environ, PYTHONPATH=str(Path(railvib.__file__).parents[1]))
@@ -91,10 +93,15 @@ def test_signal_during_the_ground_stage(tmp_path, signum):
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True, env=env, cwd=tmp_path)
     workers = []
     try:
-        seen = _read_until(proc.stdout, [b"railvib: ground:"], time.monotonic() + 240)
-        assert b"railvib: ground:" in seen, seen.decode(errors="replace")
+        word = {"ground": b"railvib: ground:", "writing": b"railvib: writing"}[stage]
+        seen = _read_until(proc.stdout, [word], time.monotonic() + 240)
+        assert word in seen, seen.decode(errors="replace")
         workers = _children(proc.pid)
-        assert len(workers) == 2, workers  # the ground pool is at work
+        if stage == "ground":
+            assert len(workers) == 2, workers  # the ground pool is at work
+        else:
+            time.sleep(0.3)
+            assert list(tmp_path.glob(".out.tmp-*")), "the report should be being written"
         started = time.monotonic()
         if signum == signal.SIGINT:
             os.killpg(proc.pid, signum)  # Ctrl-C reaches the whole process group
