@@ -173,3 +173,51 @@ def test_cache_folder_that_is_a_file(tmp_path, capsys):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "--cache" in lines[0] and str(afile) in lines[0], err
     assert not (tmp_path / "out").exists() and afile.read_text() == "not a folder"
+
+
+SMALL = """
+name = "small"
+[train]
+preset = "test_3car"
+speed = 13.9
+[track]
+preset = "convurt"
+[roughness]
+preset = "ore_low"
+seed = 3
+[ground]
+preset = "soft"
+[receivers]
+distances = [4.0]
+x = 40.0
+[analysis]
+fmin = 4.0
+fmax = 31.5
+dt = 2e-4
+track_length = 80.0
+[outputs]
+figures = false
+report = false
+"""
+
+
+@pytest.mark.slow
+def test_a_run_with_an_edited_cache_entry_gives_the_right_levels(tmp_path, capsys):
+    (tmp_path / "small.toml").write_text(SMALL)
+    cache = tmp_path / "cache"
+
+    def run(name):
+        argv = ["run", str(tmp_path / "small.toml"), "--out", str(tmp_path / name), "--quiet",
+                "--workers", "1", "--cache", str(cache)]
+        assert cli.main(argv) == 0
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        return summary["receivers"][0]["overall_level_db"], capsys.readouterr().err
+
+    first, _ = run("first")
+    (entry,) = cache.glob("*.npz")
+    _times_ten(entry)
+    with pytest.warns(RuntimeWarning, match="recomputing"):
+        second, _ = run("second")
+    assert abs(second - first) < 0.01  # an unchecked entry gave +20 dB
+    third, _ = run("third")  # the replaced entry is good again
+    assert abs(third - first) < 0.01
