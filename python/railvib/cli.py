@@ -16,8 +16,9 @@ an unusable output path) print one line ``railvib <command>: error: ...`` on
 stderr and exit with status 2; numerical failures (:class:`railvib.RailvibError`)
 exit with status 1.  Ctrl-C (SIGINT) and SIGTERM stop a command within about a
 second at any stage, with no worker process and no partial output left, and exit
-with status 130 and 143 (128 + the signal number).  :func:`main` returns the exit status instead of raising
-SystemExit, so it can be called in-process: ``main(["example", "--out", d])``.
+with status 130 and 143 (128 + the signal number).  :func:`main` returns the
+exit status instead of raising SystemExit, so it can be called in-process:
+``main(["example", "--out", d])``.
 """
 
 from __future__ import annotations

@@ -167,9 +167,10 @@ def _ground_executor(workers: int | None):
     kills the workers at once.  Workers ignore SIGINT (this process decides)
     and die with this process, even when it is killed
     (:func:`railvib._lifecycle.worker_initializer`).  On Linux they are forked:
-    the cheapest start (about 0.1 s against seconds for importing railvib again
-    in each "spawn" worker), safe because the compiled core runs in a forked
-    child (tests/test_fork_safety.py).
+    by far the cheapest start ("spawn" and "forkserver" workers import numpy,
+    scipy and railvib again: 35-40 s to the first result on a loaded 2-core
+    machine where forked workers took 0.9 s), and safe because the compiled
+    core runs in a forked child (tests/test_fork_safety.py).
     """
     import contextlib
     import multiprocessing
