@@ -69,10 +69,26 @@ Wavenumber integral
 -------------------
 For a vertical load U_r, U_theta are even in k and U_x is odd (for an along-track load the
 reverse), so ``u = (1/pi) int_0^inf U cos(k x) dk`` (even) or ``(-i/pi) int_0^inf U sin(k x)
-dk`` (odd), by composite 8-point Gauss-Legendre panels: fine panels (24 by default, width ks/16, ks the
-real part of the soil's shear wavenumber) on [0, 1.5 ks], coarser ones (width <= min(ks/4, 1/|x|max, 0.25))
-up to k_max, and a raised-cosine taper over the last 40 % of [1.5 ks, k_max] (it removes
-the truncation ripple of the slowly decaying integrand of receivers on the lining).
+dk`` (odd), by composite Gauss-Legendre panels (6 nodes by default): 24 fine panels
+(width ks/16, ks the real part of the soil's shear wavenumber) on [0, 1.5 ks], where the
+soil's and the lining's waves are; beyond, panels growing by 1.3 from ks/4 up to at most
+min(0.5 rad/m, 0.8 of a period of cos(k x_max)), up to ``k_max = 1.5 ks + min(20, 40/d)``
+(d: the smallest cross-section distance from the load point to a receiver; the integrand
+decays as exp(-k d) beyond ks); a raised-cosine taper over the last 40 % of
+[1.5 ks, k_max] removes the truncation ripple of receivers on the lining, whose integrand
+decays only algebraically.  Orders n = 0..n_max (20 by default; 40 for a loaded patch).
+The converged digits are stated in the tests (tests/test_pip_reference.py).
+
+Range: the unscaled Bessel functions of small argument and high order leave the floating
+point range (H_n^(2) of the lining's P wave at 5 Hz beyond n ~ 70): the solver then raises
+FloatingPointError rather than returning a wrong number.
+
+Usage
+-----
+>>> t = pip_reference_tunnel()
+>>> t.transfer_receptance(f, x=[0, 10], y=0, z=-10)            # (nf, 2) m/N, like FE-BE
+>>> t.receptance(f, ACCEPTANCE_POINTS)                          # (nf, 5) m/N
+>>> t.receptance(f, None, patch=(0.25, 0.25), n_max=40)         # invert, 0.5 x 0.5 m patch
 """
 
 from __future__ import annotations
