@@ -7,6 +7,8 @@ against the full-space Stokes solution, reciprocity, the sign of the input power
 convergence in circumferential orders and wavenumber grid.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -234,3 +236,42 @@ def test_transfer_receptance_api_and_bad_input():
         t.receptance([20.0], pip.ACCEPTANCE_POINTS, "zy")
     with pytest.raises(ValueError, match="inside the tunnel"):
         t.receptance([20.0], [[0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("n", [0, 2, 5])
+def test_undamped_modal_power_flux_is_conserved_through_lining_and_soil(n):
+    """Without damping, the power of one (k, n) term flowing out through r = const,
+    -1/2 Re(T^* . i omega U) r, is the same at every radius from the loaded surface, through
+    the lining and the welded interface, to far out in the soil (1e-8), and positive."""
+    lining = dataclasses.replace(LINING, eta=0.0)
+    soil = dataclasses.replace(SOIL, eta=0.0)
+    t = pip.PipFullSpace(2.75, 0.25, lining, soil)
+    omega = 2 * np.pi * 40.0
+    k = np.array([0.3 * omega / soil.cs])
+    sol = t.modal_solve(omega, k, np.array([n]))
+    load = np.array([1.0, 0.0, 0.4j])  # radial and along-track traction coefficients
+    flux = []
+    for r in (t.a, 2.8, t.b, 2 * t.b, 20 * t.b):
+        U = t.modal_field(omega, sol, r)[0, 0] @ load
+        # traction at r: the soil's or the lining's basis times the amplitudes
+        p = pip._radial
+        if r >= t.b:
+            m, cols = soil, sol["soil"][0, 0] @ load
+            kp, ks = m.wavenumbers(omega)
+            B = pip._basis("H2", np.array([[n]]), r, k[:, None], p(kp, k[:, None]),
+                           p(ks, k[:, None]), kp**2, m.lam, m.mu, t.b)[0, 0]
+            T = B[3:] @ cols
+        else:
+            m = lining
+            kp, ks = m.wavenumbers(omega)
+            c = sol["lining"][0, 0] @ load
+            kc = k[:, None]
+            args = (np.array([[n]]), r, kc, p(kp, kc), p(ks, kc), kp**2, m.lam, m.mu)
+            T = (pip._basis("J", *args, t.b)[0, 0][3:] @ c[:3]
+                 + pip._basis("H2", *args, t.a)[0, 0][3:] @ c[3:])
+        if n == 0:
+            T, U = T[[0, 2]], U[[0, 2]]
+        flux.append(-0.5 * np.real(np.vdot(T, 1j * omega * U)) * r)
+    flux = np.array(flux)
+    assert flux[0] > 0
+    assert np.max(np.abs(flux / flux[0] - 1)) < 1e-8
