@@ -102,7 +102,10 @@ def test_negative_speed():
 
 
 def test_zero_speed_is_allowed():
-    assert sc.load_scenario(BASE.replace("13.9", "0.0")).train.speed == 0.0
+    # a standing train needs the track length: the default track is only the train plus margins
+    text = BASE.replace("13.9", "0.0") + "\n[analysis]\ntrack_length = 160.0\n"
+    with pytest.warns(UserWarning, match="averaged over the record T"):
+        assert sc.load_scenario(text).train.speed == 0.0
 
 
 def test_receiver_on_centre_line_needs_disc_radius():

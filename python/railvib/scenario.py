@@ -49,7 +49,8 @@ other keys.
     the base of the tunnel models to come); ``preset`` (:func:`railvib.ground.preset_names`, with
     ``upper_layer_thickness`` for ``"london_clay"``) or ``layers = [{thickness,
     cp, cs, rho, loss_factor}, ...]`` with the thickness of the last layer (the
-    half-space) omitted.
+    half-space) omitted; ``loss_factor`` in (0, 2] (both ground models need
+    some damping: e.g. 0.01).
 ``receivers`` *
     ``receivers = {distances = [4, 6, 8, 10]}`` (optionally ``x``; default the
     middle of the track) or a list of points ``[[receivers]]`` with ``y`` *,
@@ -329,7 +330,10 @@ LAYER_FIELDS = {
     "cp": _pos("m/s", True),
     "cs": _pos("m/s", True),
     "rho": _pos("kg/m^3", True),
-    "loss_factor": _num(required=True, low=0.0, high=2.0),
+    # > 0: the layered model's wavenumber integration and the 2.5D BE edge elements need
+    # damping (without it the surface-wave poles lie on the integration path).
+    "loss_factor": _num(required=True, low=0.0, high=2.0, low_open=True,
+                        doc="material loss factor, in (0, 2] (the ground models need damping)"),
 }
 
 RECEIVER_SET_FIELDS = {
@@ -837,12 +841,18 @@ def _track(raw, track_length, err: _Collector) -> TrackSpec | None:
     return spec
 
 
+#: Misspelt keys ("did you mean") after which a missing track length is no news.
+_TRACK_LENGTH_KEYS = frozenset({"analysis", "analysis.track_length"})
+
+
 def _joint(raw, track_length, err: _Collector) -> JointSpec | None:
     vals = _check_table("track.joint", raw, JOINT_FIELDS, err)
     if not _ok(vals):
         return None
     if vals["position"] is None:
         if track_length is None:
+            if err.suggested & _TRACK_LENGTH_KEYS:
+                return None  # a misspelt analysis section or track_length: reported already
             err.add("track.joint.position", _NOVALUE,
                     "missing: give the joint position (m), or analysis.track_length so that the "
                     "joint goes in the middle of the track")
@@ -981,6 +991,8 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
 def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] | None:
     def middle(path):
         if track_length is None:
+            if err.suggested & _TRACK_LENGTH_KEYS:
+                return None  # a misspelt analysis section or track_length: reported already
             err.add(path, _NOVALUE, "missing: give x (m along the track), or "
                     "analysis.track_length so that the receiver lies at the middle of the track")
             return None
@@ -1046,9 +1058,24 @@ def _analysis(raw, err: _Collector) -> AnalysisSpec | None:
         err.add("analysis.dt", vals["dt"], f"must be <= 1 / (2 fmax) = {0.5 / vals['fmax']:g} s "
                 f"for fmax = {vals['fmax']:g} Hz")
         ok = False
+    if ok:
+        from railvib import spectra
+
+        try:
+            top = float(spectra.third_octave_bands(vals["fmin"], vals["fmax"]).upper[-1])
+        except ValueError:
+            err.add("analysis.fmin", vals["fmin"], f"no third-octave band has its nominal centre between "
+                    f"analysis.fmin and analysis.fmax = {vals['fmax']:g} Hz: widen the range")
+            return None
+        if vals["dt"] is not None and top > 0.5 / vals["dt"] * (1 + 1e-12):
+            err.add("analysis.dt", vals["dt"], f"must be <= 1 / (2 f_top) = {0.5 / top:.4g} s: the top "
+                    f"third-octave band (analysis.fmax = {vals['fmax']:g} Hz) reaches f_top = "
+                    f"{top:.4g} Hz, above the Nyquist frequency 1 / (2 dt) = {0.5 / vals['dt']:.4g} Hz")
+            ok = False
     crit = vals["criteria"]
     if len(set(crit)) != len(crit):
-        err.add("analysis.criteria", crit, "lists a criterion twice")
+        twice = sorted({c for c in crit if crit.count(c) > 1})
+        err.add("analysis.criteria", crit, "lists " + ", ".join(map(repr, twice)) + " twice")
         ok = False
     if not ok:
         return None
@@ -1058,6 +1085,452 @@ def _analysis(raw, err: _Collector) -> AnalysisSpec | None:
 def _outputs(raw, err: _Collector) -> OutputSpec | None:
     vals = _check_table("outputs", {} if raw is None else raw, OUTPUT_FIELDS, err)
     return OutputSpec(**vals) if _ok(vals) else None
+
+
+# ---------------------------------------------------------------------------
+# Run size and memory, from the inputs alone (checked before any work)
+# ---------------------------------------------------------------------------
+
+#: Bytes per stored value: float64, complex128, and the uint32 Newton count.
+_F8, _C16, _U4 = 8, 16, 4
+#: Peak bytes per (frequency, receiver, sleeper) of the ground mobilities: the
+#: complex Y plus, when the ground is interpolated from a coarser grid, the
+#: log-magnitude and phase columns and their complex exponential (railvib.hybrid.ground_mobilities).
+_GROUND_BYTES_EXACT, _GROUND_BYTES_INTERPOLATED = 2 * _C16, 4 * _C16
+#: Decay of a column of the inverse effective track matrix kept by the time-domain
+#: engine: |Z| falls to 1e-17 of its peak, exp(-39) ...
+_Z_DECAY_LENGTHS = 39.0
+#: ... in decay lengths (EI dt^2 / m)^(1/4) of the rail on the Newmark mass
+#: "foundation" 4 m / dt^2 (beta = 1/4).
+#: Stored float64 values per track dof of the banded matrices (about 5 matrices
+#: of bandwidth ~ 8 in the reverse Cuthill-McKee ordering) and the sparse factor.
+_FE_VALUES_PER_DOF = 120
+#: Bytes per sample of a synthesised roughness profile (positions, values and the
+#: inverse-FFT spectrum of the synthesis).
+_PROFILE_BYTES_PER_SAMPLE = 6 * _F8
+#: Python, numpy, scipy and the extension loaded, before any array, bytes.
+_BASE_BYTES = 150e6
+
+
+@dataclass(frozen=True)
+class RunSize:
+    """The sizes of a scenario run that set its memory and its frequency grid.
+
+    From the inputs alone, with the defaults of :func:`railvib.timedomain.simulate`
+    and :func:`railvib.hybrid.receiver_response`.  ``*_key``: the scenario key that
+    sets the quantity (for messages).
+    """
+
+    dt: float                    #: time step, s
+    speed: float                 #: train speed, m/s
+    duration: float              #: simulated time, s
+    track_length: float          #: rail length, m (whole sleeper spacings)
+    sleeper_spacing: float       #: m
+    n_steps: int                 #: time steps
+    n_sleepers: int              #: simulated sleepers
+    n_track_dofs: int            #: FE dofs of the track
+    z_rows: int                  #: stored rows per column of the inverse track matrix
+    n_channels: int              #: float64 channels recorded per time step
+    profile_samples: int         #: samples of the rail profile
+    n_loaded: int                #: sleepers that load the ground (with force copies)
+    loaded_extent: tuple[float, float]  #: x of the first and last loaded sleeper, m
+    n_coupled: int               #: samples of the coupled force record (copies, zero padding)
+    n_fft: int                   #: FFT length of the coupling
+    n_receivers: int
+    n_frequencies: int           #: FFT bins inside the analysis bands
+    n_ground_frequencies: int    #: frequencies at which the ground is evaluated
+
+    @property
+    def bin_spacing(self) -> float:
+        """Frequency spacing of the force and receiver spectra, Hz."""
+        return 1.0 / (self.n_fft * self.dt)
+
+
+def _simulated_length_and_duration(s: Scenario, train, spacing: float) -> tuple[float, float]:
+    """(rail length m, simulated time s): the defaults of railvib.timedomain.simulate
+    (margin DEFAULT_MARGIN at each rail end), the length in whole sleeper spacings."""
+    from railvib.timedomain import DEFAULT_MARGIN
+
+    a, speed = s.analysis, s.train.speed
+    span = train.axle_span
+    duration, length = a.duration, a.track_length
+    if duration is None:
+        if speed == 0.0:
+            duration = 1.0
+        elif length is not None:
+            duration = (length - 2.0 * DEFAULT_MARGIN - span) / speed
+        else:
+            duration = 40.0 / speed
+    if length is None:
+        length = span + 2.0 * DEFAULT_MARGIN + speed * duration
+    return math.ceil(length / spacing - 1e-9) * spacing, duration
+
+
+def _z_rows(track, dt: float, element_length: float) -> int:
+    """Stored rows per column of the inverse effective track matrix (its decay length)."""
+    rail = track.rail
+    mass = rail.density * rail.area
+    decay = (rail.youngs_modulus * rail.second_moment_of_area * dt * dt / mass) ** 0.25
+    dofs_per_metre = 2.0 / element_length + 1.0 / track.sleeper_spacing
+    return int(2.0 * _Z_DECAY_LENGTHS * decay * dofs_per_metre) + 4
+
+
+def _valid_block(s: Scenario, train, length: float, duration: float, spacing: float):
+    """(first, last) sleeper index of the pass-by's valid sleepers (railvib.timedomain), or None."""
+    from railvib.timedomain import DEFAULT_MARGIN, INFLUENCE_LENGTH, STARTUP_TIME
+
+    speed = s.train.speed
+    lo = max(DEFAULT_MARGIN, DEFAULT_MARGIN + train.axle_span + speed * STARTUP_TIME + INFLUENCE_LENGTH)
+    hi = min(length - DEFAULT_MARGIN, DEFAULT_MARGIN + speed * duration - INFLUENCE_LENGTH)
+    first, last = math.ceil(lo / spacing - 1e-9), math.floor(hi / spacing + 1e-9)
+    return (first, last) if last >= first else None
+
+
+def _run_size(s: Scenario, train, track) -> RunSize:
+    """The :class:`RunSize` of a validated scenario with its built train and track."""
+    from railvib import spectra
+    from railvib.hybrid import GROUND_EXACT_MAX_FREQUENCIES, GROUND_MAX_FREQUENCY_STEP
+    from railvib.timedomain import DEFAULT_DT
+
+    a = s.analysis
+    dt = DEFAULT_DT if a.dt is None else a.dt
+    spacing = track.sleeper_spacing
+    length, duration = _simulated_length_and_duration(s, train, spacing)
+    n_steps = max(int(round(duration / dt)), 1)
+    n_sleepers = int(round(length / spacing)) + 1
+    element = 0.5 * spacing
+    n_nodes = int(round(length / element)) + 1
+    rigid_pad = math.isinf(track.pad.stiffness)
+    n_dofs = 2 * n_nodes + (0 if rigid_pad else n_sleepers)
+    n_cars, n_w = len(train.cars), train.n_wheelsets
+    n_vehicle = 10 * n_cars + sum(2 * len(c.wheelset.modes) for c in train.cars)
+    n_bump = sum(2 for c in train.cars if c.bump_stop)
+    n_channels = 1 + 2 * n_w + n_bump + n_sleepers + 2 + 2 * n_vehicle
+    profile = 0
+    if s.roughness.preset != "none" or s.track.joint is not None:
+        profile = int(length / 0.004) + 2  # spacing <= 5 mm, 1/8 of the shortest wavelength
+    # The coupled record: the simulated one, or the valid block and its copies.
+    n_record = n_steps + 1
+    n_loaded, extent = n_sleepers, (0.0, length)
+    copies = a.force_copies_before + a.force_copies_after
+    if copies and s.train.speed > 0.0:
+        block = _valid_block(s, train, length, duration, spacing)
+        if block is not None:
+            n_block = block[1] - block[0] + 1
+            block_length = n_block * spacing
+            delay_steps = block_length / s.train.speed / dt
+            n_record += sum(math.ceil(c * delay_steps - 1e-9)
+                            for c in (a.force_copies_before, a.force_copies_after))
+            n_loaded = n_block * (1 + copies)
+            extent = (block[0] * spacing - a.force_copies_before * block_length,
+                      block[1] * spacing + a.force_copies_after * block_length)
+    n_coupled = n_record
+    if a.record_duration is not None and a.record_duration > n_record * dt:
+        n_coupled = int(round(a.record_duration / dt))
+    n_fft = 1 << math.ceil(math.log2(2 * n_coupled))
+    bands = spectra.third_octave_bands(a.fmin, a.fmax)
+    df = 1.0 / (n_fft * dt)
+    f_lo, f_hi = float(bands.lower[0]), min(float(bands.upper[-1]), 0.5 / dt)
+    n_freq = max(math.floor(f_hi / df) - math.ceil(f_lo / df) + 1, 0)
+    n_ground = n_freq
+    cs_min = min(layer.cs for layer in _layered_ground(s.ground).layers)
+    if s.ground.model in AXISYMMETRIC_MODELS and n_freq > GROUND_EXACT_MAX_FREQUENCIES:
+        far = max(math.hypot(max(abs(r.x - extent[0]), abs(r.x - extent[1])), r.y) for r in s.receivers)
+        step = min(GROUND_MAX_FREQUENCY_STEP, 0.2 * 0.9 * cs_min / max(far, 1e-9))
+        n_ground = min(n_freq, math.ceil((f_hi - f_lo) / step) + 1)
+    return RunSize(dt=dt, speed=s.train.speed, duration=duration, track_length=length,
+                   sleeper_spacing=spacing, n_steps=n_steps,
+                   n_sleepers=n_sleepers, n_track_dofs=n_dofs, z_rows=_z_rows(track, dt, element),
+                   n_channels=n_channels, profile_samples=profile, n_loaded=n_loaded,
+                   loaded_extent=extent, n_coupled=n_coupled, n_fft=n_fft,
+                   n_receivers=len(s.receivers), n_frequencies=n_freq, n_ground_frequencies=n_ground)
+
+
+@dataclass(frozen=True)
+class MemoryStage:
+    """The estimated memory of one part of a run: ``bytes`` and ``what`` (its arrays in words)."""
+
+    name: str
+    bytes: float
+    what: str
+
+
+def time_domain_memory(size: RunSize) -> MemoryStage:
+    """The time-domain records (every channel, every step), the FE track and the rail profile."""
+    n_rec = size.n_steps + 1
+    records = n_rec * (size.n_channels * _F8 + _U4)
+    fe = size.n_track_dofs * (size.z_rows + _FE_VALUES_PER_DOF) * _F8
+    profile = size.profile_samples * _PROFILE_BYTES_PER_SAMPLE
+    what = (f"records of {n_rec} time steps x {size.n_channels} channels ({records / 1e9:.3g} GB), "
+            f"FE track of {size.n_track_dofs} dofs ({fe / 1e9:.3g} GB)"
+            + (f", rail profile of {size.profile_samples} samples ({profile / 1e9:.3g} GB)" if profile else ""))
+    return MemoryStage("time domain", records + fe + profile, what)
+
+
+def coupling_memory(size: RunSize) -> MemoryStage:
+    """The sleeper forces prepared for the coupling: copies, zero padding and their spectra."""
+    n_l, n = size.n_loaded, size.n_coupled
+    half = size.n_fft // 2 + 1
+    padded = n_l * n * _F8
+    spectra = n_l * half * _C16 + n_l * size.n_fft * _F8  # the spectra and the FFT's padded input
+    selected = n_l * size.n_frequencies * _C16
+    receivers = size.n_receivers * (half * _C16 + size.n_fft * 2 * _F8)
+    total = padded + spectra + selected + receivers
+    what = (f"{n_l} sleeper force records of {n} samples and their spectra of {size.n_fft} points "
+            f"({total / 1e9:.3g} GB)")
+    return MemoryStage("coupling", total, what)
+
+
+def ground_memory(size: RunSize) -> MemoryStage:
+    """The ground transfer mobilities (receiver, loaded sleeper, frequency) and their interpolation."""
+    per = _GROUND_BYTES_INTERPOLATED if size.n_ground_frequencies < size.n_frequencies else _GROUND_BYTES_EXACT
+    n = size.n_receivers * size.n_loaded
+    total = n * (size.n_frequencies * per + size.n_ground_frequencies * _C16)
+    what = (f"mobilities of {size.n_receivers} receivers x {size.n_loaded} sleepers x "
+            f"{size.n_frequencies} frequencies ({total / 1e9:.3g} GB)")
+    return MemoryStage("ground", total, what)
+
+
+def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
+    """The scenario key that makes a run big (its value, and what to change): the input furthest
+    above a thesis pass-by (about 10 s in steps of 1e-4 s, 160 sleepers, 4 receivers)."""
+    a = s.analysis
+    padded = size.n_coupled > size.n_steps + 1
+    copies = a.force_copies_before + a.force_copies_after
+    factors = {
+        "duration": size.duration / 10.0,
+        "analysis.dt": 1e-4 / size.dt,
+        "analysis.record_duration": size.n_coupled * size.dt / 25.0 if padded else 0.0,
+        "space": size.n_sleepers / 300.0,
+        "copies": (1 + copies) / 10.0,
+        "receivers": size.n_receivers / 10.0,
+    }
+    which = max(factors, key=factors.get)
+    if which == "duration":
+        if a.duration is not None:
+            return "analysis.duration", a.duration, "a shorter analysis.duration"
+        return "train.speed", s.train.speed, ("give a short analysis.duration (by default the train runs "
+                                               "the whole analysis.track_length at train.speed)")
+    if which == "analysis.dt":
+        return "analysis.dt", size.dt, "a larger analysis.dt (fewer time steps)"
+    if which == "analysis.record_duration":
+        return "analysis.record_duration", a.record_duration, "a shorter analysis.record_duration"
+    if which == "copies":
+        return ("analysis.force_copies_before", a.force_copies_before,
+                "fewer analysis.force_copies_before / force_copies_after")
+    if which == "receivers":
+        return "receivers", _NOVALUE, f"fewer receivers (here {size.n_receivers})"
+    if size.sleeper_spacing < 0.3:
+        return "track.sleeper_spacing", size.sleeper_spacing, "a larger track.sleeper_spacing (fewer sleepers)"
+    if a.track_length is not None:
+        return "analysis.track_length", a.track_length, "a shorter analysis.track_length (fewer sleepers)"
+    return ("analysis.track_length", _NOVALUE,
+            f"give analysis.track_length (not given, the track is made {size.track_length / 1e3:.4g} km "
+            f"long to hold the distance travelled in {size.duration:g} s) or a shorter analysis.duration")
+
+
+def memory_estimate(size: RunSize) -> tuple[float, tuple[MemoryStage, ...]]:
+    """Peak memory of a run, bytes, and its stages: the time-domain results stay alive
+    through the coupling, so the stages add up (plus the interpreter and libraries)."""
+    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size))
+    return _BASE_BYTES + sum(st.bytes for st in stages), stages
+
+
+def available_memory() -> tuple[float | None, str]:
+    """Memory a run can still allocate, bytes, and where the number comes from.
+
+    Linux: ``MemAvailable`` of /proc/meminfo, lowered to the cgroup limit
+    (containers) when one is set; elsewhere the free physical pages (sysconf);
+    ``(None, ...)`` when the system does not tell.
+    """
+    import os
+
+    found, source = None, "unknown"
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    found, source = float(line.split()[1]) * 1024.0, "MemAvailable in /proc/meminfo"
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    if found is None:
+        try:
+            found = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+            source = "free physical memory (sysconf)"
+        except (AttributeError, ValueError, OSError):
+            pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        used = Path("/sys/fs/cgroup/memory.current").read_text().strip()
+        if limit != "max" and (found is None or float(limit) - float(used) < found):
+            found, source = float(limit) - float(used), "the cgroup memory limit"
+    except (OSError, ValueError):
+        pass
+    return found, source
+
+
+def _check_memory(s: Scenario, size: RunSize, err: _Collector) -> None:
+    """Refuse a run whose estimated peak memory exceeds what the machine has free."""
+    available, source = available_memory()
+    if available is None:
+        return
+    total, stages = memory_estimate(size)
+    if total <= available:
+        return
+    key, value, advice = _memory_driver(s, size)
+    parts = "; ".join(f"{st.name}: {st.what}" for st in stages if st.bytes >= 0.01 * total)
+    long_track = ""
+    if s.analysis.track_length is None and size.track_length > 1e3 and key != "analysis.track_length":
+        long_track = (f" (analysis.track_length not given: the track is made "
+                      f"{size.track_length / 1e3:.4g} km long to hold the run)")
+    err.add(key, value, f"the run would need about {total / 1e9:.3g} GB of memory{long_track}, more than "
+            f"the {available / 1e9:.3g} GB available ({source}): {parts}; make it smaller: {advice}")
+
+
+def _check_band_bins(s: Scenario, size: RunSize, err: _Collector) -> None:
+    """Every third-octave band needs at least one FFT bin of the coupled record (else its level is
+    -inf or an interpolation across an empty band)."""
+    from railvib import spectra
+
+    import numpy as np
+
+    bands = spectra.third_octave_bands(s.analysis.fmin, s.analysis.fmax)
+    df = size.bin_spacing
+    n_bins = np.floor(bands.upper / df) - np.ceil(bands.lower / df) + 1
+    empty = np.nonzero(n_bins < 1)[0]
+    if empty.size == 0:
+        return
+    nominal = bands.nominal
+    ok_from = int(empty[-1]) + 1
+    record = size.n_coupled * size.dt
+    width = float(np.min((bands.upper - bands.lower)[empty]))
+    needed = 1.0 / (2.0 * width)  # n_fft >= 2 n samples: bins at most 1 / (2 T) apart
+    first = int(empty[0])
+    bands_text = ", ".join(f"{nominal[i]:g} Hz" for i in empty[:6]) + (" ..." if empty.size > 6 else "")
+    if size.n_coupled > size.n_steps + 1:
+        where = "analysis.record_duration"
+    elif s.analysis.duration is not None:
+        where = "the simulated analysis.duration"
+    else:
+        where = "the simulated pass-by: the train's run over the track at train.speed"
+    fix = [f"set analysis.record_duration >= {math.ceil(needed * 10) / 10:g} s (zero padding "
+           "refines the bins)"]
+    if ok_from < bands.centre.size:
+        fix.insert(0, f"raise analysis.fmin to {nominal[ok_from]:g} Hz")
+    err.add("analysis.fmin", s.analysis.fmin,
+            f"the third-octave band(s) {bands_text} ({bands.lower[first]:.3g}-{bands.upper[first]:.3g} Hz "
+            f"the lowest) contain no frequency bin of the record: its spectra have bins "
+            f"{df:.3g} Hz apart (1 / (n_fft dt), n_fft = {size.n_fft}, a {record:.4g} s record from "
+            f"{where}); " + " or ".join(fix))
+
+
+def _check_receivers_on_track(s: Scenario, size: RunSize, one_set: bool, err: _Collector) -> None:
+    """A receiver beyond the loaded sleepers sees the end of a finite track, not a line.
+    ``one_set``: the receivers are one ``receivers = {distances, x}`` table."""
+    lo, hi = size.loaded_extent
+    for i, r in enumerate(s.receivers):
+        if lo - 1e-9 <= r.x <= hi + 1e-9:
+            continue
+        path = "receivers.x" if one_set else f"receivers[{i}].x"
+        err.add(path, r.x, f"receiver {r.name!r} lies beyond the sleepers that load the ground "
+                f"(x from {lo:.4g} to {hi:.4g} m along the {size.track_length:.4g} m track): it would "
+                "see the end of a finite track; move it within that range or lengthen "
+                "analysis.track_length (or add analysis.force_copies_before / _after)")
+        if one_set:
+            return
+
+
+def _lowest_surface_wave_speed(spec: GroundSpec) -> tuple[float, str]:
+    """The slowest Rayleigh-wave speed of the layers, m/s, and which layer.
+
+    On a half-space it is the Rayleigh speed; on a layered ground the fundamental
+    surface wave is dispersive, its phase speed running between the Rayleigh
+    speeds of the top layer (short waves) and of the half-space (long waves), so
+    the slowest layer's Rayleigh speed bounds the speed at which the train
+    outruns the surface waves in some band.
+    """
+    import numpy as np
+
+    from railvib.ground import rayleigh_speed
+
+    layers = _layered_ground(spec).layers
+    speeds = [rayleigh_speed(layer.cp, layer.cs) for layer in layers]
+    i = int(np.argmin(speeds))
+    which = "the half-space" if len(layers) == 1 else (
+        f"layer {i}" + (" (the half-space)" if i == len(layers) - 1 else ""))
+    return float(speeds[i]), which
+
+
+#: Fraction of the lowest surface-wave speed from which a warning is given.
+RAYLEIGH_WARNING_FRACTION = 0.7
+
+
+def _check_speed_regime(s: Scenario, err: _Collector) -> None:
+    """Refuse a train at or above the ground's surface-wave speed; warn when close.
+
+    The hybrid method couples a track on rigid supports with the ground only
+    through the sleeper forces: the track does not feel the ground's dynamics.
+    Near and above the Rayleigh speed (the "critical speed") the track-ground
+    interaction dominates (a Mach cone of surface waves, large track
+    deflections) and the decoupled result would be silently wrong.
+    """
+    import warnings
+
+    speed = s.train.speed
+    c_r, which = _lowest_surface_wave_speed(s.ground)
+    if speed >= c_r:
+        err.add("train.speed", speed, f"must be below the ground's Rayleigh-wave speed {c_r:.4g} m/s "
+                f"({which}, ground): at or above it the train outruns the surface waves (the "
+                "critical-speed regime), where the track-ground interaction that the hybrid method "
+                "leaves out dominates")
+    elif speed >= RAYLEIGH_WARNING_FRACTION * c_r:
+        warnings.warn(f"train.speed = {speed:g} m/s is {speed / c_r:.0%} of the ground's Rayleigh-wave "
+                      f"speed {c_r:.4g} m/s ({which}): close to the critical speed the track-ground "
+                      "interaction, which the hybrid method leaves out, amplifies the response; "
+                      "treat the levels as a lower bound", UserWarning, stacklevel=5)
+
+
+def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
+    """The checks that need the whole scenario: the regime of the speed, the duration on the
+    given track, the frequency bins of the record, the receivers' place, and the memory."""
+    import warnings
+
+    from railvib.timedomain import DEFAULT_MARGIN
+
+    _check_speed_regime(s, err)
+    try:
+        train, track = _build_train(s.train), _build_track(s.track)
+    except (ValueError, RuntimeError, NotImplementedError):
+        return  # a train that cannot be built is reported by build()
+    a, speed = s.analysis, s.train.speed
+    if a.duration is not None and a.track_length is not None and speed > 0.0:
+        travel = a.track_length - 2.0 * DEFAULT_MARGIN - train.axle_span
+        if speed * a.duration > travel * (1 + 1e-9) + track.sleeper_spacing:
+            err.add("analysis.duration", a.duration, f"the train would run off the "
+                    f"{a.track_length:g} m track (analysis.track_length): at {speed:g} m/s it may travel "
+                    f"{max(travel, 0):.4g} m ({DEFAULT_MARGIN:g} m from each rail end, "
+                    f"{train.axle_span:.4g} m axle span), so at most {max(travel, 0) / speed:.4g} s; "
+                    "shorten analysis.duration or lengthen analysis.track_length")
+            return
+    if a.track_length is not None and a.track_length < train.axle_span + 2.0 * DEFAULT_MARGIN:
+        err.add("analysis.track_length", a.track_length, f"must be >= {train.axle_span + 2 * DEFAULT_MARGIN:.4g} m: "
+                f"the train's axle span ({train.axle_span:.4g} m) plus {DEFAULT_MARGIN:g} m at each rail end")
+        return
+    size = _run_size(s, train, track)
+    _check_memory(s, size, err)
+    if err.errors:
+        return
+    joint = s.track.joint
+    if joint is not None and not 0.0 < joint.position < size.track_length:
+        err.add("track.joint.position", joint.position, f"must lie on the rail, in (0, "
+                f"{size.track_length:.4g}) m (the track of analysis.track_length)")
+    _check_band_bins(s, size, err)
+    _check_receivers_on_track(s, size, receiver_set, err)
+    if speed == 0.0 and a.passage_normalisation:
+        warnings.warn("train.speed = 0: a standing train has no passage time, so the levels are "
+                      "averaged over the record T (analysis.passage_normalisation is left out)",
+                      UserWarning, stacklevel=4)
 
 
 def _validate(data: dict, default_name: str) -> Scenario:
@@ -1085,7 +1558,8 @@ def _validate(data: dict, default_name: str) -> Scenario:
     if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
         _check_bem_mesh(ground, receivers, analysis, err)
     if ground is not None and receivers is not None and analysis is not None:
-        if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None:
+        if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None \
+                and not err.suggested & {"analysis", "analysis.disc_radius"}:
             for i, r in enumerate(receivers):
                 if r.y == 0.0:
                     err.add(f"receivers[{i}].y", r.y,
@@ -1098,12 +1572,17 @@ def _validate(data: dict, default_name: str) -> Scenario:
                 err.add(f"analysis.{key}", getattr(analysis, key),
                         "copies of the sleeper forces are delayed by the travel time, so they need "
                         f"train.speed > 0 (here 0 m/s): give a speed or set analysis.{key} = 0")
+    scenario = None
+    if not err.errors:
+        scenario = Scenario(name=tv["name"] if tv["name"] is not None else default_name,
+                            description=tv["description"], train=train, track=track,
+                            roughness=roughness, ground=ground, receivers=receivers,
+                            analysis=analysis, outputs=outputs)
+        _check_run_inputs(scenario, isinstance(data["receivers"], dict), err)
     if err.errors:
         name = tv.get("name")  # a bad or misspelt name must not garble the header
         raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")
-    return Scenario(name=tv["name"] if tv["name"] is not None else default_name,
-                    description=tv["description"], train=train, track=track, roughness=roughness,
-                    ground=ground, receivers=receivers, analysis=analysis, outputs=outputs)
+    return scenario
 
 
 # ---------------------------------------------------------------------------
@@ -1142,11 +1621,31 @@ def load_scenario(path_or_text, name: str | None = None) -> Scenario:
         text, default = path_or_text, "scenario"
     else:
         path = Path(path_or_text)
-        if not path.is_file():
-            raise FileNotFoundError(f"scenario file {str(path)!r} not found")
-        text, default = path.read_text(encoding="utf-8"), path.stem
+        text, default = _read_scenario_file(path), path.stem
+        default = name or default
+        return _validate(_parse(text, f"scenario file {str(path)!r}"), default)
     default = name or default
     return _validate(_parse(text, f"scenario {default!r}"), default)
+
+
+def _read_scenario_file(path: Path) -> str:
+    """The text of a scenario file; errors name the path (OSError subclasses, or a
+    ScenarioError for a file that is not UTF-8 text)."""
+    import errno
+
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "scenario path is a folder, not a TOML file", str(path))
+    if not path.exists():
+        raise FileNotFoundError(errno.ENOENT, "scenario file not found", str(path))
+    data = path.read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ScenarioError([f"not UTF-8 text: byte 0x{data[exc.start]:02x} at line {line}, column "
+                             f"{column} cannot be decoded; save the file as UTF-8"],
+                            source=f"scenario file {str(path)!r}") from None
 
 
 def builtin_scenario_names() -> tuple[str, ...]:
