@@ -357,3 +357,35 @@ def test_console_script_refuses_a_huge_run_at_once(tmp_path):
                            str(tmp_path / "o"), "--quiet"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 2, done.stderr
     assert "analysis.duration = 10000:" in done.stderr and "GB of memory" in done.stderr
+
+
+# ---------------------------------------------------------------------------
+# A standing train: what does not apply is left out, and the basis is said
+# ---------------------------------------------------------------------------
+
+
+def test_standing_train_outputs_have_no_passage_placeholder(tmp_path):
+    import json
+
+    import numpy as np
+
+    from railvib import run
+
+    with pytest.warns(UserWarning, match="averaged over the record T"):
+        s = sc.load_scenario(edit(("speed = 13.9", "speed = 0.0"), ("dt = 2e-4", "dt = 4e-4"),
+                                  ('criteria = ["iso2631_1989", "fta", "din4150", "vdv", "iso2631_wm"]',
+                                   'criteria = ["iso2631_1989"]')))
+    result = run.run_scenario(s, tmp_path / "out", progress=False, workers=1)
+    assert result.response.band_levels_passage is None
+    with np.load(tmp_path / "out" / "results.npz") as data:
+        assert "band_levels_passage" not in data.files
+        for name in data.files:
+            if data[name].dtype.kind in "fc":
+                assert np.all(np.isfinite(data[name])), name
+        meta = json.loads(str(data["metadata"]))
+    assert "standing train" in meta["levels_basis"]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert "passage_time_s" not in summary["levels"]
+    assert "averaged over T" in summary["levels"]["basis"] and "standing" in summary["levels"]["basis"]
+    header = (tmp_path / "out" / "receiver_levels.csv").read_text().splitlines()[:3]
+    assert not any("passage" in line for line in header)

@@ -15,7 +15,8 @@ Files written to DIR:
 - ``receiver_levels.csv``: third-octave r.m.s. velocity levels per receiver
   (dB re the scenario's reference) and acceleration levels (dB re 1e-6
   m/s^2), over the averaging time T and, if normalised, over the passage
-  time t_v (thesis ch. 5);
+  time t_v (thesis ch. 5; a standing train, speed 0, has no t_v: its levels
+  are over T only, here and in results.npz and summary.json);
 - ``receiver_psd.csv``: narrow-band velocity PSD per receiver, (m/s)^2/Hz;
 - ``criteria.csv``: the criterion curves in the same bands;
 - ``results.npz``: one self-describing data file: every array above, the
@@ -234,6 +235,8 @@ def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str, bool]:
     r = run.response
     if run.scenario.analysis.passage_normalisation and r.band_levels_passage is not None:
         return r.band_levels_passage, "normalised to the passage time t_v", True
+    if r.passage_time is None:  # a standing train: no passage-time levels at all
+        return r.band_levels, "averaged over T (a standing train has no passage time t_v)", False
     return r.band_levels, "averaged over T", False
 
 
@@ -282,7 +285,7 @@ def _summary(run: ScenarioRun) -> dict:
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "levels": {"quantity": "third-octave r.m.s. vertical velocity", "basis": basis,
                    "reference_m_per_s": r.reference, "averaging_time_s": r.duration,
-                   "passage_time_s": r.passage_time,
+                   **({"passage_time_s": r.passage_time} if r.passage_time else {}),
                    "weighted": "overall velocity level with the frequency weighting: "
                                + ", ".join(f"{w} ({WEIGHTED_OVERALL[w]})" for w in WEIGHTED_OVERALL),
                    "acceleration_reference_m_per_s2": spectra.ACCELERATION_REF},
@@ -330,8 +333,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 tmp / "results.npz", frequency=r.frequency, psd=r.psd, receivers=r.receivers,
                 band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
                 band_levels=r.band_levels,
-                band_levels_passage=(r.band_levels_passage if r.band_levels_passage is not None
-                                     else np.full_like(r.band_levels, np.nan)),
+                # Only for a moving train: a standing one has no passage time t_v.
+                **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
                 nearest_sleeper=nearest, nearest_sleeper_mobility=r.mobility[np.arange(len(names)), nearest],
@@ -340,7 +343,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 sleeper_positions=run.passby.sleeper_positions,
                 receiver_names=np.array(names), scenario_toml=np.array(run.scenario.to_toml()),
                 metadata=np.array(json.dumps({"reference": r.reference, "duration": r.duration,
-                                              "passage_time": r.passage_time, **r.inputs})),
+                                              "passage_time": r.passage_time, "levels_basis": basis,
+                                              **r.inputs})),
                 **histories)
             run.passby.save(tmp / "passby.npz")
         if outputs.figures:
@@ -414,7 +418,7 @@ pre{{background:#f4f4f4;padding:1em;overflow:auto}}</style></head><body>
 <h1>Scenario {html.escape(summary['scenario'])}</h1>
 <p>railvib {html.escape(summary['railvib_version'])}, {html.escape(summary['created_utc'])}.
 Levels: {html.escape(lv['quantity'])}, dB re {lv['reference_m_per_s']:g} m/s, {html.escape(lv['basis'])}
-(T = {lv['averaging_time_s']:.2f} s{', t_v = %.2f s' % lv['passage_time_s'] if lv['passage_time_s'] else ''}).</p>
+(T = {lv['averaging_time_s']:.2f} s{', t_v = %.2f s' % lv['passage_time_s'] if lv.get('passage_time_s') else ''}).</p>
 <table><tr><th>receiver</th><th>x (m)</th><th>y (m)</th><th>overall (dB)</th>{weighted_heads}<th>max band (Hz)</th>
 <th>criteria margins (+ = exceeded)</th></tr>{''.join(rows)}</table>
 <ul>{crit_list}</ul>

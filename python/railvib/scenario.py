@@ -1094,8 +1094,9 @@ def _outputs(raw, err: _Collector) -> OutputSpec | None:
 #: Bytes per stored value: float64, complex128, and the uint32 Newton count.
 _F8, _C16, _U4 = 8, 16, 4
 #: Peak bytes per (frequency, receiver, sleeper) of the ground mobilities: the
-#: complex Y plus, when the ground is interpolated from a coarser grid, the
-#: log-magnitude and phase columns and their complex exponential (railvib.hybrid.ground_mobilities).
+#: complex Y and the receptance it is made from, or, when the ground is interpolated
+#: from a coarser grid, the log-magnitude and phase columns and their complex
+#: exponential (railvib.hybrid.ground_mobilities; measured about 60 B on soft_regular).
 _GROUND_BYTES_EXACT, _GROUND_BYTES_INTERPOLATED = 2 * _C16, 4 * _C16
 #: Decay of a column of the inverse effective track matrix kept by the time-domain
 #: engine: |Z| falls to 1e-17 of its peak, exp(-39) ...
@@ -1108,8 +1109,9 @@ _FE_VALUES_PER_DOF = 120
 #: Bytes per sample of a synthesised roughness profile (positions, values and the
 #: inverse-FFT spectrum of the synthesis).
 _PROFILE_BYTES_PER_SAMPLE = 6 * _F8
-#: Python, numpy, scipy and the extension loaded, before any array, bytes.
-_BASE_BYTES = 150e6
+#: Python, numpy, scipy, matplotlib and the extension loaded, before any array, bytes
+#: (measured: 117 MB).
+_BASE_BYTES = 120e6
 
 
 @dataclass(frozen=True)
@@ -1248,15 +1250,23 @@ def _run_size(s: Scenario, train, track) -> RunSize:
 
 @dataclass(frozen=True)
 class MemoryStage:
-    """The estimated memory of one part of a run: ``bytes`` and ``what`` (its arrays in words)."""
+    """The estimated memory of one part of a run, bytes: ``held`` (arrays kept to the end
+    of the run) and ``transient`` (work arrays freed within the stage), and ``what``
+    (the arrays in words)."""
 
     name: str
-    bytes: float
+    held: float
+    transient: float
     what: str
+
+    @property
+    def bytes(self) -> float:
+        return self.held + self.transient
 
 
 def time_domain_memory(size: RunSize) -> MemoryStage:
-    """The time-domain records (every channel, every step), the FE track and the rail profile."""
+    """The time-domain records (every channel, every step: the pass-by), the FE track and
+    the rail profile."""
     n_rec = size.n_steps + 1
     records = n_rec * (size.n_channels * _F8 + _U4)
     fe = size.n_track_dofs * (size.z_rows + _FE_VALUES_PER_DOF) * _F8
@@ -1264,31 +1274,46 @@ def time_domain_memory(size: RunSize) -> MemoryStage:
     what = (f"records of {n_rec} time steps x {size.n_channels} channels ({records / 1e9:.3g} GB), "
             f"FE track of {size.n_track_dofs} dofs ({fe / 1e9:.3g} GB)"
             + (f", rail profile of {size.profile_samples} samples ({profile / 1e9:.3g} GB)" if profile else ""))
-    return MemoryStage("time domain", records + fe + profile, what)
+    return MemoryStage("time domain", records, fe + profile, what)
 
 
 def coupling_memory(size: RunSize) -> MemoryStage:
-    """The sleeper forces prepared for the coupling: copies, zero padding and their spectra."""
+    """The sleeper forces prepared for the coupling (copies, zero padding), their spectra and
+    the receiver spectra and histories; transient: the FFT's zero-padded copy of its input
+    (only the copied samples take memory: the padding stays untouched zero pages)."""
     n_l, n = size.n_loaded, size.n_coupled
     half = size.n_fft // 2 + 1
     padded = n_l * n * _F8
-    spectra = n_l * half * _C16 + n_l * size.n_fft * _F8  # the spectra and the FFT's padded input
+    spectra = n_l * half * _C16
     selected = n_l * size.n_frequencies * _C16
     receivers = size.n_receivers * (half * _C16 + size.n_fft * 2 * _F8)
-    total = padded + spectra + selected + receivers
+    held = padded + spectra + selected + receivers
     what = (f"{n_l} sleeper force records of {n} samples and their spectra of {size.n_fft} points "
-            f"({total / 1e9:.3g} GB)")
-    return MemoryStage("coupling", total, what)
+            f"({(held + padded) / 1e9:.3g} GB)")
+    return MemoryStage("coupling", held, padded, what)
 
 
 def ground_memory(size: RunSize) -> MemoryStage:
-    """The ground transfer mobilities (receiver, loaded sleeper, frequency) and their interpolation."""
-    per = _GROUND_BYTES_INTERPOLATED if size.n_ground_frequencies < size.n_frequencies else _GROUND_BYTES_EXACT
+    """The ground transfer mobilities (receiver, loaded sleeper, frequency), complex; transient:
+    their evaluation and, on a coarser frequency grid, the interpolation of log-magnitude
+    and phase."""
     n = size.n_receivers * size.n_loaded
-    total = n * (size.n_frequencies * per + size.n_ground_frequencies * _C16)
+    held = n * size.n_frequencies * _C16
+    interpolated = size.n_ground_frequencies < size.n_frequencies
+    per = _GROUND_BYTES_INTERPOLATED if interpolated else _GROUND_BYTES_EXACT
+    transient = n * (size.n_frequencies * (per - _C16) + size.n_ground_frequencies * _C16)
     what = (f"mobilities of {size.n_receivers} receivers x {size.n_loaded} sleepers x "
-            f"{size.n_frequencies} frequencies ({total / 1e9:.3g} GB)")
-    return MemoryStage("ground", total, what)
+            f"{size.n_frequencies} frequencies ({(held + transient) / 1e9:.3g} GB)")
+    return MemoryStage("ground", held, transient, what)
+
+
+def memory_estimate(size: RunSize) -> tuple[float, tuple[MemoryStage, ...]]:
+    """Peak memory of a run, bytes, and its stages.  What a stage holds stays alive to the
+    end (the pass-by through the coupling, the spectra through the ground evaluation), so
+    the peak is the interpreter and libraries, everything held, and the largest work array."""
+    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size))
+    return (_BASE_BYTES + sum(st.held for st in stages) + max(st.transient for st in stages),
+            stages)
 
 
 def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
@@ -1327,13 +1352,6 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
     return ("analysis.track_length", _NOVALUE,
             f"give analysis.track_length (not given, the track is made {size.track_length / 1e3:.4g} km "
             f"long to hold the distance travelled in {size.duration:g} s) or a shorter analysis.duration")
-
-
-def memory_estimate(size: RunSize) -> tuple[float, tuple[MemoryStage, ...]]:
-    """Peak memory of a run, bytes, and its stages: the time-domain results stay alive
-    through the coupling, so the stages add up (plus the interpreter and libraries)."""
-    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size))
-    return _BASE_BYTES + sum(st.bytes for st in stages), stages
 
 
 def available_memory() -> tuple[float | None, str]:
