@@ -284,16 +284,30 @@ def test_available_memory_reads_the_system():
     assert source
 
 
-def test_memory_estimate_of_the_small_case_is_modest():
-    s = sc.load_scenario(SMALL)
+def test_run_size_is_that_of_the_simulation():
+    # The sizes behind the estimate reproduce the defaults of timedomain.simulate:
+    # the same steps, sleepers, channels and track dofs as a real (moving-load) run.
+    from railvib import timedomain
+
+    s = sc.load_scenario(edit(("track_length = 80.0\n", "")))  # the default track length too
     built = sc.build(s)
     size = sc._run_size(s, built.train, built.track)
+    passby = timedomain.simulate(**built.simulate_kwargs(), progress=False, max_frequency=63.0,
+                                 constant_loads=True)
+    assert passby.time.size == size.n_steps + 1
+    assert passby.sleeper_positions.size == size.n_sleepers
+    assert passby.metadata["track_length"] == pytest.approx(size.track_length)
+    assert passby.metadata["n_track_dofs"] == size.n_track_dofs
+    channels = sum(getattr(passby, name).shape[0] for name in (
+        "contact_force", "penetration", "bump_stop_force", "sleeper_force", "rail_displacement",
+        "rail_velocity", "vehicle_acceleration", "vehicle_displacement")) + 1
+    assert channels == size.n_channels
     total, stages = sc.memory_estimate(size)
     assert [st.name for st in stages] == ["time domain", "coupling", "ground"]
-    assert 0.15e9 < total < 1e9
-    # 80 m of 0.508 m... sleeper spacing: the sleepers and steps of the run
-    assert size.n_sleepers == round(size.track_length / size.sleeper_spacing) + 1
-    assert size.n_steps == round(size.duration / 2e-4)
+    # the pass-by arrays as estimated, to 1 %
+    held = sum(getattr(passby, name).nbytes for name in vars(passby)
+               if hasattr(getattr(passby, name), "nbytes") and getattr(passby, name).ndim == 2)
+    assert stages[0].held == pytest.approx(held + passby.time.nbytes + passby.newton_iterations.nbytes, rel=0.01)
 
 
 # ---------------------------------------------------------------------------

@@ -76,7 +76,16 @@ other keys.
 
 Errors: every problem found gives one line naming the key path (e.g.
 ``train.speed``), the bad value and what is allowed; all of them are collected
-and raised together as one :class:`ScenarioError` (a ``ValueError``).
+and raised together as one :class:`ScenarioError` (a ``ValueError``).  A scenario
+whose keys are all valid is then checked as a whole, from the inputs alone and
+before any work (:class:`RunSize`): the estimated peak memory of the run
+(:func:`memory_estimate`) against the memory available
+(:func:`available_memory`); a frequency bin of the record in every
+third-octave band; ``train.speed`` below the ground's Rayleigh-wave speed (a
+warning from 70 % of it); the receivers within the loaded sleepers
+(``receivers.x``); the duration on the given track.  Files that cannot be read
+raise ``FileNotFoundError`` / ``IsADirectoryError`` naming the path, or a
+:class:`ScenarioError` for text that is not UTF-8.
 """
 
 from __future__ import annotations
@@ -106,6 +115,7 @@ __all__ = [
     "SleeperSpec", "SupportSpec", "JointSpec", "RoughnessSpec", "GroundSpec", "LayerSpec",
     "ReceiverSpec", "AnalysisSpec", "OutputSpec", "BuiltScenario",
     "load_scenario", "builtin_scenario", "builtin_scenario_names", "to_toml", "build",
+    "RunSize", "memory_estimate", "available_memory",
     "list_presets", "TRAIN_PRESETS", "TRACK_PRESETS", "ROUGHNESS_PRESETS", "GROUND_MODELS",
     "CRITERIA", "REFERENCE_VELOCITIES",
 ]
@@ -1102,7 +1112,11 @@ _GROUND_BYTES_EXACT, _GROUND_BYTES_INTERPOLATED = 2 * _C16, 4 * _C16
 #: engine: |Z| falls to 1e-17 of its peak, exp(-39) ...
 _Z_DECAY_LENGTHS = 39.0
 #: ... in decay lengths (EI dt^2 / m)^(1/4) of the rail on the Newmark mass
-#: "foundation" 4 m / dt^2 (beta = 1/4).
+#: "foundation" 4 m / dt^2 (beta = 1/4).  The set-up of the FE track (the stored
+#: columns and the work of computing them) takes about this many float64 values
+#: per track dof and stored row, measured on 70 m of the CONVURT track: 129 MB at
+#: 0.1 m sleeper spacing (2802 dofs, 922 rows), 1384 MB at 0.03 m (9338, 3067).
+_Z_VALUES_PER_ROW = 6.2
 #: Stored float64 values per track dof of the banded matrices (about 5 matrices
 #: of bandwidth ~ 8 in the reverse Cuthill-McKee ordering) and the sparse factor.
 _FE_VALUES_PER_DOF = 120
@@ -1269,7 +1283,7 @@ def time_domain_memory(size: RunSize) -> MemoryStage:
     the rail profile."""
     n_rec = size.n_steps + 1
     records = n_rec * (size.n_channels * _F8 + _U4)
-    fe = size.n_track_dofs * (size.z_rows + _FE_VALUES_PER_DOF) * _F8
+    fe = size.n_track_dofs * (_Z_VALUES_PER_ROW * size.z_rows + _FE_VALUES_PER_DOF) * _F8
     profile = size.profile_samples * _PROFILE_BYTES_PER_SAMPLE
     what = (f"records of {n_rec} time steps x {size.n_channels} channels ({records / 1e9:.3g} GB), "
             f"FE track of {size.n_track_dofs} dofs ({fe / 1e9:.3g} GB)"
