@@ -1348,6 +1348,9 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
     if which == "duration":
         if a.duration is not None:
             return "analysis.duration", a.duration, "a shorter analysis.duration"
+        if a.track_length is not None and a.track_length / 160.0 > 13.9 / max(s.train.speed, 1e-300):
+            return "analysis.track_length", a.track_length, ("a shorter analysis.track_length (the train "
+                                                             "runs the whole track at train.speed)")
         return "train.speed", s.train.speed, ("give a short analysis.duration (by default the train runs "
                                                "the whole analysis.track_length at train.speed)")
     if which == "analysis.dt":
@@ -1552,6 +1555,12 @@ def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
     size = _run_size(s, train, track)
     _check_memory(s, size, err)
     if err.errors:
+        return
+    copies = [k for k in ("force_copies_before", "force_copies_after") if getattr(a, k)]
+    if copies and _valid_block(s, train, size.track_length, size.duration, size.sleeper_spacing) is None:
+        err.add(f"analysis.{copies[0]}", getattr(a, copies[0]), "the pass-by has no valid sleepers to copy: "
+                f"on the {size.track_length:.4g} m track every sleeper is too near a rail end or the "
+                f"start of the run; lengthen analysis.track_length or set analysis.{copies[0]} = 0")
         return
     joint = s.track.joint
     if joint is not None and not 0.0 < joint.position < size.track_length:
