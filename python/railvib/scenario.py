@@ -1117,12 +1117,12 @@ _Z_DECAY_LENGTHS = 39.0
 #: per track dof and stored row, measured on 70 m of the CONVURT track: 129 MB at
 #: 0.1 m sleeper spacing (2802 dofs, 922 rows), 1384 MB at 0.03 m (9338, 3067).
 _Z_VALUES_PER_ROW = 6.2
-#: Stored float64 values per track dof of the banded matrices (about 5 matrices
-#: of bandwidth ~ 8 in the reverse Cuthill-McKee ordering) and the sparse factor.
+#: Float64 values per track dof of the banded and sparse matrices, a generous
+#: allowance (small next to the stored columns in every measured case).
 _FE_VALUES_PER_DOF = 120
-#: Bytes per sample of a synthesised roughness profile (positions, values and the
-#: inverse-FFT spectrum of the synthesis).
-_PROFILE_BYTES_PER_SAMPLE = 6 * _F8
+#: Peak bytes per sample of the synthesis of a roughness profile (positions, values,
+#: harmonics and the inverse FFT; measured: 184 B on 10 km of the ORE spectrum).
+_PROFILE_BYTES_PER_SAMPLE = 23 * _F8
 #: Python, numpy, scipy, matplotlib and the extension loaded, before any array, bytes
 #: (measured: 117 MB).
 _BASE_BYTES = 120e6
@@ -1133,8 +1133,7 @@ class RunSize:
     """The sizes of a scenario run that set its memory and its frequency grid.
 
     From the inputs alone, with the defaults of :func:`railvib.timedomain.simulate`
-    and :func:`railvib.hybrid.receiver_response`.  ``*_key``: the scenario key that
-    sets the quantity (for messages).
+    and :func:`railvib.hybrid.receiver_response` (see :func:`memory_estimate`).
     """
 
     dt: float                    #: time step, s
@@ -1202,6 +1201,18 @@ def _valid_block(s: Scenario, train, length: float, duration: float, spacing: fl
     return (first, last) if last >= first else None
 
 
+def _profile_samples(s: Scenario, length: float) -> int:
+    """Samples of the rail profile of railvib.timedomain.simulate: 1/8 of the shortest
+    roughness wavelength (at most 5 mm), or 1/200 of a joint's dip, over the rail."""
+    roughness = _build_roughness(s.roughness)
+    spacings = []
+    if roughness is not None:
+        spacings.append(min(0.005, float(roughness.wavelength.min()) / 10.0 ** (1 / 20) / 8.0))
+    elif s.track.joint is not None:
+        spacings.append(min(0.005, s.track.joint.dip_length / 200.0))
+    return int(length / spacings[0]) + 3 if spacings else 0
+
+
 def _run_size(s: Scenario, train, track) -> RunSize:
     """The :class:`RunSize` of a validated scenario with its built train and track."""
     from railvib import spectra
@@ -1222,9 +1233,7 @@ def _run_size(s: Scenario, train, track) -> RunSize:
     n_vehicle = 10 * n_cars + sum(2 * len(c.wheelset.modes) for c in train.cars)
     n_bump = sum(2 for c in train.cars if c.bump_stop)
     n_channels = 1 + 2 * n_w + n_bump + n_sleepers + 2 + 2 * n_vehicle
-    profile = 0
-    if s.roughness.preset != "none" or s.track.joint is not None:
-        profile = int(length / 0.004) + 2  # spacing <= 5 mm, 1/8 of the shortest wavelength
+    profile = _profile_samples(s, length)
     # The coupled record: the simulated one, or the valid block and its copies.
     n_record = n_steps + 1
     n_loaded, extent = n_sleepers, (0.0, length)
