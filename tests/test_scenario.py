@@ -492,7 +492,9 @@ def test_toml_writer_values():
 
 
 def test_force_copies_keys():
-    s = sc.load_scenario(BASE + "\n[analysis]\nforce_copies_before = 1\nforce_copies_after = 2\n")
+    # (on a track long enough for valid sleepers: the default track of BASE has none)
+    s = sc.load_scenario(BASE + "\n[analysis]\ntrack_length = 160.0\nforce_copies_before = 1\n"
+                         "force_copies_after = 2\n")
     assert (s.analysis.force_copies_before, s.analysis.force_copies_after) == (1, 2)
     assert "force_copies_after = -1: must be in [0, 100]" in one_error(BASE + "\n[analysis]\nforce_copies_after = -1\n")
     assert "an integer" in one_error(BASE + "\n[analysis]\nforce_copies_before = 1.5\n")
