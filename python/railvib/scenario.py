@@ -1549,8 +1549,10 @@ def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
         return  # a train that cannot be built is reported by build()
     a, speed = s.analysis, s.train.speed
     if a.duration is not None and a.track_length is not None and speed > 0.0:
-        travel = a.track_length - 2.0 * DEFAULT_MARGIN - train.axle_span
-        if speed * a.duration > travel * (1 + 1e-9) + track.sleeper_spacing:
+        # as railvib.timedomain.simulate: the rail in whole sleeper spacings
+        rail = math.ceil(a.track_length / track.sleeper_spacing - 1e-9) * track.sleeper_spacing
+        travel = rail - 2.0 * DEFAULT_MARGIN - train.axle_span
+        if speed * a.duration > travel + 1e-9:
             err.add("analysis.duration", a.duration, f"the train would run off the "
                     f"{a.track_length:g} m track (analysis.track_length): at {speed:g} m/s it may travel "
                     f"{max(travel, 0):.4g} m ({DEFAULT_MARGIN:g} m from each rail end, "
@@ -1577,7 +1579,7 @@ def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
                 f"{size.track_length:.4g}) m (the track of analysis.track_length)")
     _check_band_bins(s, size, err)
     _check_receivers_on_track(s, size, receiver_set, err)
-    if speed == 0.0 and a.passage_normalisation:
+    if speed == 0.0 and a.passage_normalisation and not err.errors:
         warnings.warn("train.speed = 0: a standing train has no passage time, so the levels are "
                       "averaged over the record T (analysis.passage_normalisation is left out)",
                       UserWarning, stacklevel=4)
