@@ -105,6 +105,8 @@ CASES = [
      "analysis.track_length", "30", ["axle span"]),
     ("joint_beyond_track", edit(('preset = "convurt"', 'preset = "convurt"\n[track.joint]\nposition = 500.0')),
      "track.joint.position", "500", ["on the rail"]),
+    ("dt_coarser_than_the_contact_resonance", edit(("dt = 2e-4", "dt = 1e-3")),
+     "analysis.dt", "0.001", ["198.4 Hz", "wheel/contact resonance"]),
     ("top_band_above_nyquist", edit(("dt = 2e-4", "dt = 0.0075")),
      "analysis.dt", "0.0075", ["Nyquist", "70.7"]),
     ("no_band_in_range", edit(("fmin = 4.0", "fmin = 4.1"), ("fmax = 63.0", "fmax = 4.5")),

@@ -1535,6 +1535,32 @@ def _check_speed_regime(s: Scenario, err: _Collector) -> None:
                       "treat the levels as a lower bound", UserWarning, stacklevel=5)
 
 
+#: Time steps per period of the highest frequency the time-domain engine must follow
+#: (its default ``min_steps_per_period``).
+_STEPS_PER_PERIOD = 10.0
+
+
+def _time_step_limit(s: Scenario, train, track) -> tuple[float, float, str]:
+    """(largest dt s, the frequency Hz that sets it, which): the time-domain engine's rule of
+    _STEPS_PER_PERIOD steps per period of the larger of analysis.fmax, the wheel mass on its
+    linearised Hertz contact spring and the wheel modes (railvib.timedomain.simulate)."""
+    import numpy as np
+
+    from railvib.timedomain import contact_table
+
+    table = contact_table(train.cars[0].wheelset.radius)
+    c_h = float(table.c_h[0, int(np.argmin(np.abs(table.offsets)))]) * math.cos(
+        float(table.contact_angle.flat[0])) ** 2.5
+    loads = train.static_wheelset_loads / track.rails
+    masses = np.array([ws.mass for ws in train.wheelsets]) / track.rails
+    f_contact = float(np.max(np.sqrt(1.5 * c_h ** (2.0 / 3.0) * loads ** (1.0 / 3.0) / masses))) / (2 * math.pi)
+    f_modes = max((m.natural_frequency for c in train.cars for m in c.wheelset.modes), default=0.0)
+    candidates = [(s.analysis.fmax, "analysis.fmax"), (f_contact, "the wheel/contact resonance"),
+                  (f_modes, "the highest wheel mode")]
+    f, which = max(candidates)
+    return 1.0 / (_STEPS_PER_PERIOD * f), f, which
+
+
 def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
     """The checks that need the whole scenario: the regime of the speed, the duration on the
     given track, the frequency bins of the record, the receivers' place, and the memory."""
@@ -1563,6 +1589,12 @@ def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
         err.add("analysis.track_length", a.track_length, f"must be >= {train.axle_span + 2 * DEFAULT_MARGIN:.4g} m: "
                 f"the train's axle span ({train.axle_span:.4g} m) plus {DEFAULT_MARGIN:g} m at each rail end")
         return
+    if a.dt is not None:
+        dt_max, f_check, which = _time_step_limit(s, train, track)
+        if a.dt > dt_max * (1 + 1e-9):
+            err.add("analysis.dt", a.dt, f"must be <= {dt_max:.4g} s for the time-domain integration: "
+                    f"{_STEPS_PER_PERIOD:g} steps per period of {f_check:.4g} Hz ({which})")
+            return
     size = _run_size(s, train, track)
     _check_memory(s, size, err)
     if err.errors:
