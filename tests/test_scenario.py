@@ -102,7 +102,10 @@ def test_negative_speed():
 
 
 def test_zero_speed_is_allowed():
-    assert sc.load_scenario(BASE.replace("13.9", "0.0")).train.speed == 0.0
+    # a standing train needs the track length: the default track is only the train plus margins
+    text = BASE.replace("13.9", "0.0") + "\n[analysis]\ntrack_length = 160.0\n"
+    with pytest.warns(UserWarning, match="averaged over the record T"):
+        assert sc.load_scenario(text).train.speed == 0.0
 
 
 def test_receiver_on_centre_line_needs_disc_radius():
@@ -496,7 +499,9 @@ def test_toml_writer_values():
 
 
 def test_force_copies_keys():
-    s = sc.load_scenario(BASE + "\n[analysis]\nforce_copies_before = 1\nforce_copies_after = 2\n")
+    # (on a track long enough for valid sleepers: the default track of BASE has none)
+    s = sc.load_scenario(BASE + "\n[analysis]\ntrack_length = 160.0\nforce_copies_before = 1\n"
+                         "force_copies_after = 2\n")
     assert (s.analysis.force_copies_before, s.analysis.force_copies_after) == (1, 2)
     assert "force_copies_after = -1: must be in [0, 100]" in one_error(BASE + "\n[analysis]\nforce_copies_after = -1\n")
     assert "an integer" in one_error(BASE + "\n[analysis]\nforce_copies_before = 1.5\n")
