@@ -54,7 +54,7 @@ preset = "soft"
 distances = [4.0]
 x = 35.0
 [analysis]
-fmin = 4.0
+fmin = 8.0
 fmax = 63.0
 dt = 2e-4
 track_length = 70.0
