@@ -197,11 +197,11 @@ def test_bem25d_ground_is_built_on_the_same_layers():
                          + "\n[analysis]\nfmax = 40.0\n")
     g = sc.build(s, train=False).ground
     assert isinstance(g, bem25d.Model) and g.materials[0].cs == 120.0
-    # Mesh rule at the top of the 40 Hz band (44.67 Hz): 120 m/s / 44.67 Hz / 3 = 0.895 m,
-    # rounded down to 34 elements over the width of 2 (10 m + 5 m).
+    # Mesh rule at the top of the 40 Hz band (44.67 Hz): 120 m/s / 44.67 Hz / 7 = 0.384 m
+    # (14 nodes per wavelength), rounded down to 80 elements over the width of 2 (10 m + 5 m).
     y = g.mesh.nodes[:, 0]
     assert (y.min(), y.max()) == (-15.0, 15.0)
-    assert 2 * np.diff(np.unique(y)).max() == pytest.approx(30.0 / 34)
+    assert 2 * np.diff(np.unique(y)).max() == pytest.approx(30.0 / 80)
     two = sc.load_scenario(BASE.replace('preset = "soft"', 'preset = "two_layer"\nmodel = "bem25d"\n'
                                         'element_length = 0.5\nwidth = 40.0') + "\n[analysis]\nfmax = 40.0\n")
     g2 = sc.build(two, train=False).ground

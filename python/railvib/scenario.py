@@ -42,8 +42,10 @@ other keys.
     ``model`` = ``"layered"`` (default; the axisymmetric layered half-space)
     or ``"bem25d"`` (the same layers meshed by 2.5D boundary elements,
     :mod:`railvib.ground.bem25d`: the flat surface plus one line per layer
-    interface, with ``element_length`` in m, default the mesh rule of 6 nodes
-    per shortest shear wavelength at the top edge of the ``fmax`` band, and
+    interface, with ``element_length`` in m, default the mesh rule of 14 nodes
+    (``bem25d.NODES_PER_WAVELENGTH``; about 0.3 dB) per shortest shear
+    wavelength at the top edge of the ``fmax`` band (coarser meshes down to 6
+    nodes warn with their expected error), and
     ``width`` of the meshed surface in m, default 2 x (farthest receiver +
     5 m); much slower than ``"layered"``: a check of the layered model, and
     the base of the tunnel models to come); ``preset`` (:func:`railvib.ground.preset_names`, with
@@ -1403,23 +1405,30 @@ def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> N
         err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
                 f"receiver: > {2 * farthest:g} m (farthest receiver at y = {farthest:g} m), a few "
                 "metres more for the edge elements")
-    limit = bem25d.max_element_length(cs, f_top)
+    limit = bem25d.max_element_length(cs, f_top, bem25d.MIN_NODES_PER_WAVELENGTH)
     if element > limit * (1 + 1e-9):
-        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {bem25d.NODES_PER_WAVELENGTH:g} "
+        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {bem25d.MIN_NODES_PER_WAVELENGTH:g} "
                 f"nodes per shortest shear wavelength ({cs / f_top:.4g} m, thesis eq. 4.1) at {f_top:.4g} Hz, "
                 f"the top of the {analysis.fmax:g} Hz band (analysis.fmax); refine it or lower analysis.fmax")
+    else:
+        bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
 
 
 def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
     lh = _layered_ground(spec)
     if spec.model != "bem25d":
         return lh
+    import warnings
+
     from railvib.ground import bem25d
 
     element, width, _ = _bem_mesh_size(spec, receivers, fmax)
-    if len(lh.layers) == 1:
-        return bem25d.halfspace(lh, element, width, f_max=fmax)
-    return bem25d.layered(lh, element, width, f_max=fmax)
+    with warnings.catch_warnings():
+        # a coarse ground.element_length was reported when the scenario was read
+        warnings.filterwarnings("ignore", message="element_length = .* nodes per shortest shear wavelength")
+        if len(lh.layers) == 1:
+            return bem25d.halfspace(lh, element, width, f_max=fmax)
+        return bem25d.layered(lh, element, width, f_max=fmax)
 
 
 def _build_train(spec: TrainSpec):

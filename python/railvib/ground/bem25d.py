@@ -51,10 +51,21 @@ from railvib.ground.layered import Layer, LayeredHalfspace, rayleigh_speed
 
 __all__ = ["Mesh", "BoundaryConditions", "Model", "halfspace", "layered", "flat_surface_mesh",
            "layered_mesh", "wavenumber_grid", "rectangular_load_spectrum", "NODES_PER_WAVELENGTH",
-           "max_element_length", "FundamentalModeSpeed"]
+           "MIN_NODES_PER_WAVELENGTH", "MESH_ERROR_DB", "max_element_length", "nodes_per_wavelength",
+           "expected_mesh_error_db", "warn_if_coarse", "FundamentalModeSpeed"]
 
-#: the mesh rule: nodes per shortest shear wavelength (thesis eq. 4.1: element <= lambda/3)
-NODES_PER_WAVELENGTH = 6.0
+#: the default mesh rule: nodes (of the 3-node elements) per shortest shear
+#: wavelength at the top frequency; it keeps the surface receptance within
+#: about 0.3 dB of the layered model at 4-10 m (see MESH_ERROR_DB)
+NODES_PER_WAVELENGTH = 14.0
+#: the coarsest mesh accepted (thesis eq. 4.1: element <= lambda / 3); meshes
+#: between this and NODES_PER_WAVELENGTH are solved with a warning
+MIN_NODES_PER_WAVELENGTH = 6.0
+#: measured error of the surface receptance (dB, the BE model reads high)
+#: against the layered model at the top frequency of the mesh, at 4 and 10 m
+#: from the load (soft half-space cs 120 m/s, eta 0.1, at 40 and 80 Hz; the
+#: worse of the two): (nodes per shear wavelength, dB)
+MESH_ERROR_DB = ((6.0, 1.5), (8.0, 0.9), (10.0, 0.55), (12.0, 0.45), (14.0, 0.31), (16.0, 0.22))
 _AXES = {"x": 0, "y": 1, "z": 2}
 _PARITY = np.array([-1.0, 1.0, 1.0])
 
@@ -366,9 +377,10 @@ class Model(GroundModel):
 
     @property
     def max_frequency(self) -> float:
-        """Highest frequency meeting the mesh rule (6 nodes per shortest shear wavelength), Hz."""
+        """Highest frequency meeting the coarsest mesh rule (MIN_NODES_PER_WAVELENGTH = 6 nodes per
+        shortest shear wavelength, thesis eq. 4.1), Hz."""
         h = float(self.mesh.element_lengths.max())
-        return self.slowest_shear_speed * 2.0 / (NODES_PER_WAVELENGTH * h)
+        return self.slowest_shear_speed * 2.0 / (MIN_NODES_PER_WAVELENGTH * h)
 
     def _load_domain(self) -> int:
         for d, (idx, _) in enumerate(self.mesh.domains):
@@ -437,7 +449,7 @@ class Model(GroundModel):
         if np.any(freq > fmax * (1 + 1e-9)):
             warnings.warn(
                 f"under-resolved mesh: element length {self.mesh.element_lengths.max():.4g} m gives fewer "
-                f"than {NODES_PER_WAVELENGTH:g} nodes per shear wavelength above {fmax:.4g} Hz "
+                f"than {MIN_NODES_PER_WAVELENGTH:g} nodes per shear wavelength above {fmax:.4g} Hz "
                 f"(max f = {freq.max():.4g} Hz; thesis eq. 4.1)", UserWarning, stacklevel=3)
         return freq
 
@@ -608,21 +620,66 @@ def rectangular_load_spectrum(length: float):
 # --------------------------------------------------------------------------
 
 
-def max_element_length(shear_speed: float, f_max: float) -> float:
-    """Longest element of the mesh rule, m: ``NODES_PER_WAVELENGTH`` nodes (of
-    the 3-node elements) per shear wavelength ``shear_speed / f_max`` (thesis eq. 4.1)."""
-    return v.positive("shear_speed", shear_speed) / v.positive("f_max", f_max) / (NODES_PER_WAVELENGTH / 2.0)
+def max_element_length(shear_speed: float, f_max: float,
+                       nodes_per_wavelength: float = NODES_PER_WAVELENGTH) -> float:
+    """Longest element of the mesh rule, m: ``nodes_per_wavelength`` nodes (of
+    the 3-node elements, default :data:`NODES_PER_WAVELENGTH`) per shear
+    wavelength ``shear_speed / f_max``."""
+    npw = v.positive("nodes_per_wavelength", nodes_per_wavelength)
+    return v.positive("shear_speed", shear_speed) / v.positive("f_max", f_max) / (npw / 2.0)
+
+
+def nodes_per_wavelength(element_length: float, shear_speed: float, f: float) -> float:
+    """Nodes (of the 3-node elements) per shear wavelength ``shear_speed / f`` of a mesh."""
+    return 2.0 * v.positive("shear_speed", shear_speed) / (v.positive("f", f)
+                                                          * v.positive("element_length", element_length))
+
+
+def expected_mesh_error_db(nodes: float) -> float:
+    """Expected error (dB, high) of the surface receptance at 4-10 m at the top
+    frequency of a mesh with ``nodes`` nodes per shear wavelength: the measured
+    :data:`MESH_ERROR_DB`, interpolated in log-log (beyond its ends extrapolated
+    with the error ~ 1/nodes^2 of the quadratic elements' dispersion)."""
+    n = v.positive("nodes", nodes)
+    tab = np.array(MESH_ERROR_DB)
+    ln, le = np.log(tab[:, 0]), np.log(tab[:, 1])
+    x = math.log(n)
+    if x <= ln[0]:
+        return float(np.exp(le[0] - 2.0 * (x - ln[0])))
+    if x >= ln[-1]:
+        return float(np.exp(le[-1] - 2.0 * (x - ln[-1])))
+    return float(np.exp(np.interp(x, ln, le)))
+
+
+def warn_if_coarse(element_length: float, shear_speed: float, f_max: float,
+                   name: str = "element_length", stacklevel: int = 3) -> bool:
+    """Warn (one UserWarning) when a mesh is coarser than the default rule
+    (:data:`NODES_PER_WAVELENGTH` at ``f_max``), naming the parameter ``name``,
+    its nodes per wavelength and the expected error; returns whether it warned."""
+    npw = nodes_per_wavelength(element_length, shear_speed, f_max)
+    if npw >= NODES_PER_WAVELENGTH * (1 - 1e-9):
+        return False
+    warnings.warn(
+        f"{name} = {element_length:.4g} m gives {npw:.3g} nodes per shortest shear wavelength "
+        f"({shear_speed / f_max:.4g} m) at {f_max:.4g} Hz, coarser than the default "
+        f"{NODES_PER_WAVELENGTH:g} (element length {max_element_length(shear_speed, f_max):.4g} m): expect "
+        f"the surface receptance about {expected_mesh_error_db(npw):.1f} dB high there at 4-10 m "
+        f"(the default mesh: {expected_mesh_error_db(NODES_PER_WAVELENGTH):.1f} dB)",
+        UserWarning, stacklevel=stacklevel)
+    return True
 
 
 def _check_rule(element_length, cs, f_max):
     if f_max is None:
         return
     fm = v.positive("f_max", f_max)
-    limit = max_element_length(cs, fm)
+    limit = max_element_length(cs, fm, MIN_NODES_PER_WAVELENGTH)
     if element_length > limit * (1 + 1e-9):
         v._fail("element_length", element_length,
-                f"must be <= {limit:.4g} m: {NODES_PER_WAVELENGTH:g} nodes "
-                f"per shortest shear wavelength {cs / fm:.4g} m at f_max = {fm:g} Hz (thesis eq. 4.1)")
+                f"must be <= {limit:.4g} m: {MIN_NODES_PER_WAVELENGTH:g} nodes "
+                f"per shortest shear wavelength {cs / fm:.4g} m at f_max = {fm:g} Hz (thesis eq. 4.1; "
+                f"the default {NODES_PER_WAVELENGTH:g} nodes: {max_element_length(cs, fm):.4g} m)")
+    warn_if_coarse(element_length, cs, fm, stacklevel=4)
 
 
 def halfspace(layer: Layer, element_length: float, width: float, f_max: float | None = None,
@@ -634,13 +691,17 @@ def halfspace(layer: Layer, element_length: float, width: float, f_max: float | 
     layer : Layer
         The ground (thickness ignored).
     element_length : float
-        Element length, m (the number of elements is even; the load node is y = 0).
+        Element length, m (the number of elements is even; the load node is y = 0);
+        ``max_element_length(layer.cs, f_max)`` is the default mesh rule
+        (:data:`NODES_PER_WAVELENGTH` nodes per shear wavelength at f_max).
     width : float
         Meshed surface width, m (receivers must lie inside it; with edge
         elements a margin of a few metres beyond the farthest receiver is enough).
     f_max : float, optional
-        If given, the mesh rule (6 nodes per shear wavelength at f_max) is
-        enforced (ValueError); otherwise it is checked with a warning when solving.
+        If given, the coarsest mesh rule (6 nodes per shear wavelength at
+        f_max, thesis eq. 4.1) is enforced (ValueError) and a mesh coarser than
+        the default rule warns with its expected error (:data:`MESH_ERROR_DB`);
+        otherwise the 6-node rule is checked with a warning when solving.
     edge : {"rayleigh", "none"}
         Truncation treatment.
     """
