@@ -28,7 +28,14 @@
 //! sqrt(k_e^2 - k_x^2) (Im < 0), k_e the wavenumber of the dominant surface
 //! wave (Rayleigh wave) given per frequency.  Its integrals for all the
 //! collocation nodes on a common line are accumulated backward along the
-//! line, so the cost is one pass.
+//! line, so the cost is one pass.  The running integral is carried relative
+//! to the current node, `A_i = int_{D_i}^inf K(s) exp(-i kappa (s - D_i)) ds`
+//! (D_i the node's distance behind the end), by
+//! `A_i = exp(-i kappa (D_{i+1} - D_i)) A_{i+1} + int_{D_i}^{D_{i+1}} ...`:
+//! every factor is at most 1 in modulus, so the integrals stay finite for
+//! any distance (above the edge wavenumber, k_x > Re k_e, the edge wave
+//! decays like exp(-|kappa| s); the unscaled product
+//! `exp(+i kappa D) int exp(-i kappa s) ...` is inf x 0 beyond ~700 / |kappa|).
 //!
 //! Boundary conditions per node and component (thesis eq. 2.15)
 //! `c_a u + c_b t = cc`, with cc the point-force density of the load cases:
@@ -841,7 +848,9 @@ impl Model {
         out
     }
 
-    /// Edge-element integrals of one edge: per collocation node (U, T).
+    /// Edge-element integrals of one edge: per collocation node (U, T), i.e.
+    /// `int_0^inf K(D + s) exp(-i kappa s) ds` with D the node's distance
+    /// behind the end (accumulated backward, scaled as in the module doc).
     fn edge_integrals(&self, ker: &Kernel, edge: &Edge, kappa: C64) -> Vec<(usize, M3, M3)> {
         let i1 = C64::new(0.0, 1.0);
         let mut res = Vec::new();
@@ -876,7 +885,7 @@ impl Model {
                 for q in 0..tu.len() {
                     let sig = a0 + panel * tu[q];
                     let (u, t) = ev(sig, g.hp);
-                    let w = (-i1 * kappa * sig).exp() * (panel * tw[q]);
+                    let w = (-i1 * kappa * (sig - d_last)).exp() * (panel * tw[q]);
                     for a in 0..3 {
                         for b in 0..3 {
                             acc_u[a][b] += u[a][b] * w;
@@ -898,6 +907,14 @@ impl Model {
             for idx in (0..m - 1).rev() {
                 let (da, db) = (g.nodes[idx].1, g.nodes[idx + 1].1);
                 let l = db - da;
+                // A_idx = exp(-i kappa l) A_{idx+1} + int_da^db K e^{-i kappa (sig - da)}
+                let carry = (-i1 * kappa * l.max(0.0)).exp();
+                for a in 0..3 {
+                    for b in 0..3 {
+                        acc_u[a][b] *= carry;
+                        acc_t[a][b] *= carry;
+                    }
+                }
                 if g.singular && idx == 0 && da.abs() < 1e-9 * edge.typical_length {
                     self.singular_edge_segment(&ev, kappa, l, &loga, &t0e, &mut acc_u, &mut acc_t);
                 } else if l > 0.0 {
@@ -905,7 +922,7 @@ impl Model {
                     for q in 0..su.len() {
                         let sig = da + l * su[q];
                         let (u, t) = ev(sig, g.hp);
-                        let w = (-i1 * kappa * sig).exp() * (l * sw[q]);
+                        let w = (-i1 * kappa * (sig - da)).exp() * (l * sw[q]);
                         for a in 0..3 {
                             for b in 0..3 {
                                 acc_u[a][b] += u[a][b] * w;
@@ -916,15 +933,8 @@ impl Model {
                 }
                 store[idx] = (acc_u, acc_t);
             }
-            for (idx, &(node, dd)) in g.nodes.iter().enumerate() {
-                let f = (i1 * kappa * dd).exp();
-                let (mut u, mut t) = store[idx];
-                for a in 0..3 {
-                    for b in 0..3 {
-                        u[a][b] *= f;
-                        t[a][b] *= f;
-                    }
-                }
+            for (idx, &(node, _)) in g.nodes.iter().enumerate() {
+                let (u, t) = store[idx];
                 res.push((node, u, t));
             }
         }
@@ -1447,6 +1457,50 @@ mod tests {
             }
         }
         dmax / ymax
+    }
+
+    /// A flat free surface from -half to half (element length h), one
+    /// domain of the soft soil, truncated ends, a z load at y = 0.
+    fn wide_line(half: f64, h: f64, out_y: &[f64]) -> Problem {
+        let ne = (2.0 * half / h).round() as usize;
+        let nn = 2 * ne + 1;
+        let nodes: Vec<[f64; 2]> = (0..nn).map(|i| [-half + 0.5 * h * i as f64, 0.0]).collect();
+        let elements: Vec<[usize; 3]> = (0..ne).map(|e| [2 * e, 2 * e + 1, 2 * e + 2]).collect();
+        let outputs = out_y.iter().map(|&y| (((y + half) / h).floor() as usize, -1.0)).collect();
+        let material = Material { cp: 240.0, cs: 120.0, rho: 1800.0, loss_factor: 0.1 };
+        Problem {
+            nodes,
+            elements,
+            domains: vec![DomainSpec { material, elements: (0..ne).map(|e| (e, false)).collect() }],
+            bc: vec![[Bc::FREE; 3]; nn],
+            truncated_ends: vec![(0, 0), (0, nn - 1)],
+            loads: vec![(ne, 2)],
+            outputs,
+        }
+    }
+
+    #[test]
+    fn bem_edge_integrals_finite_over_long_distances() {
+        // 150 Hz, k_x = 13.1 rad/m above the Rayleigh wavenumber (8.4 rad/m):
+        // the edge wave decays as exp(-10 s) along the line, so over the 72 m
+        // from the far end exp(-i kappa s) underflows where exp(+i kappa D)
+        // overflows.  Every edge integral must stay finite and the solve too.
+        let omega = 2.0 * std::f64::consts::PI * 150.0;
+        let kx = 13.106;
+        let ke = omega / (0.9325 * 120.0 * C64::new(1.0, 0.1).sqrt());
+        let model = Model::new(wide_line(36.0, 0.25, &[6.0, 10.0])).unwrap();
+        let ker = Kernel::new(&model.problem.domains[0].material, omega, -kx);
+        let kappa = -C64::new(0.0, 1.0) * (C64::new(kx * kx, 0.0) - ke * ke).sqrt();
+        for edge in &model.edges {
+            for (i, u, t) in model.edge_integrals(&ker, edge, kappa) {
+                let bad = u.iter().chain(t.iter()).flatten().any(|v| !(v.re.is_finite() && v.im.is_finite()));
+                let dist = (model.problem.nodes[i][0] - model.problem.nodes[edge.node][0]).abs();
+                assert!(!bad, "edge at node {}: non-finite integral for collocation node {i} ({dist} m from the end)", edge.node);
+            }
+        }
+        let mut t = Timing::default();
+        let u = model.solve_pair(omega, kx, Some(ke), &mut t).unwrap();
+        assert!(u.iter().all(|v| v.re.is_finite() && v.im.is_finite()));
     }
 
     #[test]
