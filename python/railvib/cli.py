@@ -5,7 +5,8 @@ Usage::
     railvib --version
     railvib --help
     railvib example --out DIR [--speed 13.9] [--fmin 1] [--fmax 1000] [--wheel-load N]
-    railvib presets
+    railvib presets [--show NAME]
+    railvib check SCENARIO.toml | --preset NAME
     railvib run SCENARIO.toml --out DIR
     railvib run --preset NAME --out DIR
 
@@ -88,9 +89,26 @@ def build_parser() -> argparse.ArgumentParser:
         "presets",
         help="list the built-in presets (tracks, trains, grounds, roughness, scenarios)",
         description="List the names of the built-in presets by category, as accepted in "
-                    "scenario files and by railvib.presets.",
+                    "scenario files and by railvib.presets; --show NAME prints the parameters "
+                    "of a preset (a track's rail, pad, sleeper and support, a train's cars, a "
+                    "ground's layers, a roughness spectrum's bands, a scenario's inputs) with units.",
     )
+    pr.add_argument("--show", metavar="NAME", help="print the parameters of the preset NAME")
     pr.set_defaults(handler=_run_presets)
+
+    chk = sub.add_parser(
+        "check",
+        help="validate a scenario and print its resolved inputs, without running it",
+        description="Validate a scenario (TOML file or built-in preset) as 'railvib run' does "
+                    "and print every input with the defaults filled in and its unit, the "
+                    "derived quantities (train length, rail length and sleepers, simulated and "
+                    "record durations, band range, ground model and its numerical settings) "
+                    "and the warnings the inputs give. Nothing is simulated or written.",
+    )
+    what = chk.add_mutually_exclusive_group(required=True)
+    what.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file")
+    what.add_argument("--preset", metavar="NAME", help="built-in scenario name")
+    chk.set_defaults(handler=_run_check)
 
     run = sub.add_parser(
         "run",
@@ -115,10 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _run_scenario(args) -> int:
-    from railvib import run, scenario
+    from railvib import run
 
-    s = (scenario.builtin_scenario(args.preset) if args.preset
-         else scenario.load_scenario(Path(args.scenario)))
+    s = _load(args)
     from railvib.hybrid import GroundCache
 
     if args.workers is not None and args.workers < 1:
@@ -140,9 +157,28 @@ def _run_scenario(args) -> int:
     return EXIT_OK
 
 
+def _load(args):
+    from railvib import scenario
+
+    return (scenario.builtin_scenario(args.preset) if args.preset
+            else scenario.load_scenario(Path(args.scenario)))
+
+
+def _run_check(args) -> int:
+    from railvib.inspect_inputs import resolved_inputs
+
+    print("\n".join(resolved_inputs(_load(args))))
+    return EXIT_OK
+
+
 def _run_presets(args) -> int:
     from railvib import scenario
 
+    if args.show is not None:
+        from railvib.inspect_inputs import preset_parameters
+
+        print("\n".join(preset_parameters(args.show)))
+        return EXIT_OK
     for category, names in scenario.list_presets().items():
         print(f"{category}: {', '.join(names) if names else '(none)'}")
     return EXIT_OK
