@@ -43,10 +43,12 @@ def small_run(tmp_path_factory):
 def test_run_writes_every_output(small_run):
     result, out = small_run
     for name in ("receiver_levels.csv", "receiver_psd.csv", "criteria.csv", "results.npz",
-                 "passby.npz", "summary.json", "scenario.toml", "report.html",
+                 "summary.json", "scenario.toml", "report.html",
                  "receiver_levels.png", "ground_mobility.png", "sleeper_forces.png",
                  "sleeper_force_bands.png"):
         assert (out / name).is_file(), name
+    # The whole pass-by only with [outputs] time_histories = true (tests/test_lean_outputs.py).
+    assert not (out / "passby.npz").exists()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["generator"] == "railvib report"
     assert [rec["name"] for rec in summary["receivers"]] == list(result.built.receiver_names)

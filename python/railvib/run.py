@@ -16,15 +16,21 @@ Files written to DIR:
   (dB re the scenario's reference) and acceleration levels (dB re 1e-6
   m/s^2), over the averaging time T and, if normalised, over the passage
   time t_v (thesis ch. 5);
-- ``receiver_psd.csv``: narrow-band velocity PSD per receiver, (m/s)^2/Hz;
+- ``receiver_psd.csv``: narrow-band velocity PSD per receiver, (m/s)^2/Hz,
+  on the grid ``[outputs] spectra`` asks for (``"ground"``, the default: the
+  frequencies the ground was evaluated at; ``"full"``: the fine grid of the
+  force spectra; ``"bands"``: not written);
 - ``criteria.csv``: the criterion curves in the same bands;
-- ``results.npz``: one self-describing data file: every array above, the
-  velocity histories, the transfer mobility from the sleeper nearest each
-  receiver (an index into ``loaded_sleeper_positions``, the sleepers that load
-  the ground: with force copies more than were simulated), the simulated
-  sleeper forces and positions, the scenario as TOML text, and
-  the railvib version (``numpy.load``);
-- ``passby.npz``: the pass-by, losslessly (:meth:`railvib.timedomain.PassBy.load`);
+- ``results.npz`` (compressed): one self-describing data file: every array
+  above, the transfer mobility from the sleeper nearest each receiver (an
+  index into ``loaded_sleeper_positions``, the sleepers that load the ground:
+  with force copies more than were simulated) on the same grid as the PSD,
+  the simulated sleeper positions, the scenario as TOML text, and the railvib
+  version (``numpy.load``); with ``[outputs] time_histories = true`` also the
+  receiver velocity histories (``time``, ``velocity``) and the sleeper forces
+  (``sleeper_time``, ``sleeper_force``);
+- ``passby.npz``: only with ``time_histories = true``: the pass-by,
+  losslessly (:meth:`railvib.timedomain.PassBy.load`);
 - ``summary.json``: per receiver the overall levels (unweighted, Wm- and
   KB-weighted velocity, acceleration), the band of maximum and the criteria
   margins (positive = the criterion is exceeded by that many dB);
@@ -341,6 +347,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
     levels, basis, _ = _judged_levels(run)
     ref_label = f"dB re {r.reference:g} m/s"
     outputs = run.scenario.outputs
+    nearest = _nearest_sleepers(run)
+    narrow = _narrow_band(run, nearest, outputs.spectra)
     with atomic_folder(out) as tmp:
         b = r.bands
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
@@ -356,31 +364,38 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 if lv is not None for i, n in enumerate(names)] + [
                 (f"{n}_acceleration_{suffix}", acc_label, lv[i])
                 for suffix, lv in acceleration for i, n in enumerate(names)])
-            write_csv(tmp / "receiver_psd.csv", [("frequency", "Hz", r.frequency)] + [
-                (n, "(m/s)^2/Hz", r.psd[i]) for i, n in enumerate(names)])
+            if narrow is not None:
+                write_csv(tmp / "receiver_psd.csv", [("frequency", "Hz", narrow["frequency"])] + [
+                    (n, "(m/s)^2/Hz", narrow["psd"][i]) for i, n in enumerate(names)])
             crit_cols = [(k, ref_label, c["curve_db"]) for k, c in run.criteria.items() if "curve_db" in c]
             if crit_cols:
                 write_csv(tmp / "criteria.csv", band_cols + crit_cols)
-        nearest = _nearest_sleepers(run)
         if outputs.data == "npz":
-            histories = {"time": r.time, "velocity": r.velocity} if outputs.time_histories else {}
-            np.savez(
-                tmp / "results.npz", frequency=r.frequency, psd=r.psd, receivers=r.receivers,
+            arrays = {}
+            if narrow is not None:
+                arrays.update(frequency=narrow["frequency"], psd=narrow["psd"],
+                              nearest_sleeper_mobility=narrow["mobility"])
+            if outputs.time_histories:
+                arrays.update(time=r.time, velocity=r.velocity, sleeper_time=run.passby.time,
+                              sleeper_force=run.passby.sleeper_force_total)
+            np.savez_compressed(
+                tmp / "results.npz", receivers=r.receivers,
                 band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
                 band_levels=r.band_levels,
                 band_levels_passage=(r.band_levels_passage if r.band_levels_passage is not None
                                      else np.full_like(r.band_levels, np.nan)),
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
-                nearest_sleeper=nearest, nearest_sleeper_mobility=r.mobility[np.arange(len(names)), nearest],
-                loaded_sleeper_positions=r.sleeper_positions,
-                sleeper_force=run.passby.sleeper_force_total,
+                nearest_sleeper=nearest, loaded_sleeper_positions=r.sleeper_positions,
                 sleeper_positions=run.passby.sleeper_positions,
                 receiver_names=np.array(names), scenario_toml=np.array(run.scenario.to_toml()),
                 metadata=np.array(json.dumps({"reference": r.reference, "duration": r.duration,
-                                              "passage_time": r.passage_time, **r.inputs})),
-                **histories)
-            run.passby.save(tmp / "passby.npz")
+                                              "passage_time": r.passage_time,
+                                              "spectra": outputs.spectra,
+                                              "time_histories": outputs.time_histories, **r.inputs})),
+                **arrays)
+            if outputs.time_histories:
+                run.passby.save(tmp / "passby.npz")
         if outputs.figures:
             _write_figures(run, tmp, levels, basis, ref_label)
         summary = _summary(run)
@@ -389,6 +404,43 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
         if outputs.report:
             (tmp / "report.html").write_text(_html(summary, figures=outputs.figures), encoding="utf-8")
     return out
+
+
+def ground_grid_indices(run: ScenarioRun) -> np.ndarray:
+    """Indices into ``run.response.frequency`` of the lines nearest the frequencies
+    the ground was evaluated at (:func:`railvib.hybrid.ground_frequency_grid`;
+    every line when the ground was evaluated at every analysis frequency)."""
+    r = run.response
+    f = r.frequency
+    dist = np.hypot(r.receivers[:, None, 0] - r.sleeper_positions[None, :], r.receivers[:, None, 1])
+    grid = hybrid.ground_frequency_grid(f, float(np.max(dist)),
+                                        getattr(run.built.ground, "slowest_wave_speed", None),
+                                        r.inputs.get("ground_frequency_step"))
+    if grid is None:
+        return np.arange(f.size)
+    return np.unique(np.clip(np.searchsorted(f, grid - 0.5 * (f[1] - f[0])), 0, f.size - 1))
+
+
+def _narrow_band(run: ScenarioRun, nearest: np.ndarray, spectra_grid: str) -> dict | None:
+    """The narrow-band spectra written for ``[outputs] spectra``: None for
+    ``"bands"``; on the fine force-spectrum grid for ``"full"``; for ``"ground"``
+    at the lines of :func:`ground_grid_indices`, the PSD as the mean over the
+    lines nearest each of them (so that its integral, the mean square, is kept)
+    and the mobility at the line itself.  Keys: frequency (Hz), psd ((m/s)^2/Hz),
+    mobility (nearest sleeper -> receiver, m/s/N)."""
+    r = run.response
+    if spectra_grid == "bands":
+        return None
+    mobility = r.mobility[np.arange(len(nearest)), nearest]
+    if spectra_grid == "full":
+        return {"frequency": r.frequency, "psd": r.psd, "mobility": mobility}
+    idx = ground_grid_indices(run)
+    f = r.frequency
+    edges = np.concatenate(([-np.inf], 0.5 * (f[idx[1:]] + f[idx[:-1]]), [np.inf]))
+    cell = np.searchsorted(edges, f, side="right") - 1
+    counts = np.bincount(cell, minlength=idx.size)
+    psd = np.stack([np.bincount(cell, weights=p, minlength=idx.size) / counts for p in r.psd])
+    return {"frequency": f[idx], "psd": psd, "mobility": mobility[:, idx]}
 
 
 def _nearest_sleepers(run: ScenarioRun) -> np.ndarray:

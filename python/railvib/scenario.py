@@ -81,8 +81,13 @@ other keys.
     (lengthen the pass-by by copies of the valid sleepers' forces, delayed by
     the travel time, thesis ch. 2.3.1; integers 0-100, default 0).
 ``[outputs]``
-    ``csv``, ``data`` (``"npz"`` or ``"none"``), ``figures``, ``report``,
-    ``time_histories`` (booleans except ``data``).
+    ``csv``, ``data`` (``"npz"`` or ``"none"``), ``figures``, ``report``
+    (booleans, default true), ``time_histories`` (default false: the
+    velocity and sleeper-force histories and the whole pass-by,
+    ``passby.npz``, are written only when true), ``spectra`` (narrow-band
+    spectra written: ``"bands"`` none, only third-octave levels;
+    ``"ground"``, the default, on the frequency grid the ground was evaluated
+    on; ``"full"`` on the fine grid of the force spectra).
 
 Errors: every problem found gives one line naming the key path (e.g.
 ``train.speed``), the bad value and what is allowed; all of them are collected
@@ -156,6 +161,9 @@ _ISO2631_FACTOR_NAMES = tuple(ISO2631_MULTIPLYING_FACTORS)
 _FTA_CATEGORIES = tuple(fta_criteria().general) + tuple(fta_criteria().special)
 _FTA_EVENTS = ("frequent", "occasional", "infrequent")
 _DATA_FORMATS = ("npz", "none")
+#: What ``[outputs] spectra`` may ask for: third-octave levels only, narrow-band
+#: spectra on the ground's frequency grid, or on the fine force-spectrum grid.
+_SPECTRA_GRIDS = ("bands", "ground", "full")
 
 
 def _ground_preset_names() -> tuple[str, ...]:
@@ -400,7 +408,8 @@ OUTPUT_FIELDS = {
     "data": _choice(_DATA_FORMATS, default="npz"),
     "figures": Field("bool", default=True),
     "report": Field("bool", default=True),
-    "time_histories": Field("bool", default=True),
+    "time_histories": Field("bool", default=False),
+    "spectra": _choice(_SPECTRA_GRIDS, default="ground"),
 }
 
 
@@ -562,7 +571,8 @@ class OutputSpec:
     data: str = "npz"
     figures: bool = True
     report: bool = True
-    time_histories: bool = True
+    time_histories: bool = False
+    spectra: str = "ground"
 
 
 @dataclass(frozen=True)
