@@ -55,26 +55,36 @@ def _format(value) -> str:
 
 
 def write_csv(path, columns) -> None:
-    """Write columns to a CSV file with one header line ``name [unit],...``.
+    """Write columns to a CSV file with one header line ``name [unit],...`` (``name`` alone without a unit).
 
     Parameters
     ----------
     path : path-like
     columns : sequence of (name, unit, array)
-        Real 1-D arrays of equal length.  ``-inf``/``inf`` is written as an empty
-        field (a dB level of a band with no energy); NaN raises ValueError.
+        1-D arrays of equal length: real numbers, or strings (labels such as a
+        receiver name, written as they are; unit ``""`` for none).
+        ``-inf``/``inf`` is written as an empty field (a dB level of a band with
+        no energy); NaN raises ValueError.
     """
     columns = list(columns)
-    arrays = [np.asarray(values, dtype=float) for _, _, values in columns]
+    arrays = [_column(values) for _, _, values in columns]
     n = arrays[0].size
     for (name, _, _), arr in zip(columns, arrays):
         if arr.ndim != 1 or arr.size != n:
             raise ValueError(f"write_csv: column {name!r} has shape {arr.shape}, expected ({n},)")
     with open(path, "w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow([f"{name} [{unit}]" for name, unit, _ in columns])
+        writer.writerow([f"{name} [{unit}]" if unit else name for name, unit, _ in columns])
         for row in zip(*arrays):
-            writer.writerow([_format(x) for x in row])
+            writer.writerow([x if isinstance(x, str) else _format(x) for x in row])
+
+
+def _column(values) -> np.ndarray:
+    """A CSV column as an array: of str for labels, else of float."""
+    arr = np.asarray(values)
+    if arr.dtype.kind in "US" or (arr.dtype.kind == "O" and all(isinstance(x, str) for x in arr.flat)):
+        return arr.astype(str).astype(object)
+    return np.asarray(values, dtype=float)
 
 
 def jsonable(obj):

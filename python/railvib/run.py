@@ -21,6 +21,11 @@ Files written to DIR:
   frequencies the ground was evaluated at; ``"full"``: the fine grid of the
   force spectra; ``"bands"``: not written);
 - ``criteria.csv``: the criterion curves in the same bands;
+- ``receivers.csv``: one row per receiver: name, x, y, the overall levels of
+  ``summary.json`` (unweighted, Wm- and KB-weighted, acceleration), the band
+  of maximum and per criterion its value, limit, margin and worst band;
+- ``bands_long.csv``: the band levels in long form, one row per receiver,
+  band and basis (``over_T``, ``passage``), velocity and acceleration level;
 - ``results.npz`` (compressed): one self-describing data file: every array
   above, the transfer mobility from the sleeper nearest each receiver (an
   index into ``loaded_sleeper_positions``, the sleepers that load the ground:
@@ -349,6 +354,7 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
     outputs = run.scenario.outputs
     nearest = _nearest_sleepers(run)
     narrow = _narrow_band(run, nearest, outputs.spectra)
+    summary = _summary(run)
     with atomic_folder(out) as tmp:
         b = r.bands
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
@@ -367,6 +373,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
             if narrow is not None:
                 write_csv(tmp / "receiver_psd.csv", [("frequency", "Hz", narrow["frequency"])] + [
                     (n, "(m/s)^2/Hz", narrow["psd"][i]) for i, n in enumerate(names)])
+            write_csv(tmp / "receivers.csv", _receiver_table(summary, ref_label))
+            write_csv(tmp / "bands_long.csv", _bands_long(run, ref_label))
             crit_cols = [(k, ref_label, c["curve_db"]) for k, c in run.criteria.items() if "curve_db" in c]
             if crit_cols:
                 write_csv(tmp / "criteria.csv", band_cols + crit_cols)
@@ -398,12 +406,60 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 run.passby.save(tmp / "passby.npz")
         if outputs.figures:
             _write_figures(run, tmp, levels, basis, ref_label)
-        summary = _summary(run)
         write_json(tmp / "summary.json", summary)
         (tmp / "scenario.toml").write_text(run.scenario.to_toml(), encoding="utf-8")
         if outputs.report:
             (tmp / "report.html").write_text(_html(summary, figures=outputs.figures), encoding="utf-8")
     return out
+
+
+#: Units of the criteria values in summary.json and receivers.csv (see evaluate_criteria).
+CRITERION_VALUE_UNITS = {"fta": "VdB re 1 micro-inch/s", "iso2631_wm": "m/s^2", "din4150": "m/s",
+                         "vdv": "m/s^1.75"}
+
+
+def _receiver_table(summary: dict, ref_label: str) -> list:
+    """Columns of ``receivers.csv``: one row per receiver (name, position, overall
+    and weighted levels, band of maximum, and per criterion its value, limit,
+    margin and worst band where it has them), the values of ``summary.json``."""
+    recs = summary["receivers"]
+    acc_label = f"dB re {spectra.ACCELERATION_REF:g} m/s^2"
+    cols = [("receiver", "", [r["name"] for r in recs]), ("x", "m", [r["x_m"] for r in recs]),
+            ("y", "m", [r["y_m"] for r in recs]),
+            ("overall_level", ref_label, [r["overall_level_db"] for r in recs])]
+    cols += [(f"overall_{w}_weighted_level", ref_label, [r["overall_weighted_level_db"][w] for r in recs])
+             for w in WEIGHTED_OVERALL]
+    cols += [("overall_acceleration_level", acc_label, [r["overall_acceleration_level_db"] for r in recs]),
+             ("band_of_maximum", "Hz", [r["band_of_maximum_hz"] for r in recs]),
+             ("maximum_band_level", ref_label, [r["maximum_band_level_db"] for r in recs])]
+    for cname, item in recs[0]["criteria"].items():
+        unit = CRITERION_VALUE_UNITS.get(cname, "")
+        for key, suffix, u in (("value", "value", unit), ("limit", "limit", unit),
+                               ("margin_db", "margin", "dB"), ("worst_band_hz", "worst_band", "Hz")):
+            if key in item:
+                cols.append((f"{cname}_{suffix}", u, [r["criteria"][cname][key] for r in recs]))
+    return cols
+
+
+def _bands_long(run: ScenarioRun, ref_label: str) -> list:
+    """Columns of ``bands_long.csv``: the third-octave levels in long form, one row
+    per (receiver, band, basis), velocity and acceleration level side by side."""
+    r = run.response
+    b = r.bands
+    bases = [("over_T", r.band_levels, r.band_acceleration_levels())]
+    if r.band_levels_passage is not None:
+        bases.append(("passage", r.band_levels_passage, r.band_acceleration_levels(passage=True)))
+    rows = [(name, i, basis, j, vel[i, j], acc[i, j])
+            for i, name in enumerate(run.built.receiver_names)
+            for basis, vel, acc in bases for j in range(b.nominal.size)]
+    idx = np.array([row[1] for row in rows])
+    band = np.array([row[3] for row in rows])
+    return [("receiver", "", [row[0] for row in rows]), ("x", "m", r.receivers[idx, 0]),
+            ("y", "m", r.receivers[idx, 1]), ("band_nominal", "Hz", b.nominal[band]),
+            ("band_lower", "Hz", b.lower[band]), ("band_upper", "Hz", b.upper[band]),
+            ("basis", "", [row[2] for row in rows]),
+            ("velocity_level", ref_label, [row[4] for row in rows]),
+            ("acceleration_level", f"dB re {spectra.ACCELERATION_REF:g} m/s^2", [row[5] for row in rows])]
 
 
 def ground_grid_indices(run: ScenarioRun) -> np.ndarray:
