@@ -114,8 +114,10 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="run a scenario (TOML file or built-in preset) through the hybrid method",
         description="Simulate the pass-by, couple the sleeper forces with the ground transfer "
-                    "mobilities, evaluate the criteria and write DIR/ (CSV, results.npz, "
-                    "passby.npz, summary.json, PNG figures, report.html) atomically. "
+                    "mobilities, evaluate the criteria and write DIR/ (CSV tables including "
+                    "receivers.csv and bands_long.csv, results.npz, summary.json, PNG figures, "
+                    "report.html; passby.npz and the histories with [outputs] time_histories = "
+                    "true) atomically. 'railvib check' shows what a scenario resolves to; "
                     "'railvib presets' lists the built-in scenarios.",
     )
     what = run.add_mutually_exclusive_group(required=True)
