@@ -141,3 +141,34 @@ def test_builtin_scenario_folder_at_most_20_mb(tmp_path):
     run.run_scenario(scenario.builtin_scenario("soft_regular"), out, progress=False)
     size = sum(p.stat().st_size for p in out.iterdir())
     assert size <= 20e6, f"{size / 1e6:.1f} MB"
+
+
+@pytest.mark.parametrize("histories", [False, True])
+def test_netcdf_is_self_describing(tmp_path, histories):
+    # Read with scipy's netCDF reader only: no railvib involved.
+    from scipy.io import netcdf_file
+
+    text = SMALL + '\n[outputs]\ndata = "netcdf"\nfigures = false\nreport = false\n'
+    text += f"time_histories = {str(histories).lower()}\n"
+    out = tmp_path / "nc"
+    result = run.run_scenario(scenario.load_scenario(text), out, progress=False, workers=1, cache=CACHE)
+    r = result.response
+    assert (out / "results.nc").is_file() and not (out / "results.npz").exists()
+    with netcdf_file(out / "results.nc", "r", mmap=False) as nc:
+        assert nc.Conventions == b"CF-1.8"
+        assert scenario.load_scenario(nc.scenario_toml.decode()) == result.scenario
+        lv = nc.variables["velocity_level"]
+        assert lv.dimensions == ("receiver", "basis", "band")
+        assert lv.units == b"dB re 1e-09 m/s"
+        np.testing.assert_allclose(lv[:, 0, :], r.band_levels)
+        np.testing.assert_allclose(lv[:, 1, :], r.band_levels_passage)
+        assert nc.variables["band"].units == b"Hz"
+        assert nc.variables["velocity_psd"].units == b"m2 s-2 Hz-1"
+        assert nc.variables["frequency"].shape[0] < r.frequency.size / 5
+        names = [b"".join(row).decode() for row in nc.variables["receiver_name"][:]]
+        assert names == list(result.built.receiver_names)
+        if histories:
+            np.testing.assert_allclose(nc.variables["velocity"][:], r.velocity)
+            assert nc.variables["time"].units == b"s"
+        else:
+            assert "time" not in nc.dimensions

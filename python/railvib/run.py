@@ -404,6 +404,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 **arrays)
             if outputs.time_histories:
                 run.passby.save(tmp / "passby.npz")
+        if outputs.data == "netcdf":
+            write_netcdf(tmp / "results.nc", run, nearest, narrow, summary)
         if outputs.figures:
             _write_figures(run, tmp, levels, basis, ref_label)
         write_json(tmp / "summary.json", summary)
@@ -460,6 +462,95 @@ def _bands_long(run: ScenarioRun, ref_label: str) -> list:
             ("basis", "", [row[2] for row in rows]),
             ("velocity_level", ref_label, [row[4] for row in rows]),
             ("acceleration_level", f"dB re {spectra.ACCELERATION_REF:g} m/s^2", [row[5] for row in rows])]
+
+
+def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | None, summary: dict) -> None:
+    """The results as a self-describing netCDF-3 file (CF-style attributes), readable
+    without railvib (``xarray.open_dataset(path)``, ``scipy.io.netcdf_file``).
+
+    Dimensions ``receiver``, ``band``, ``basis`` (0: over T, 1: normalised to
+    t_v), ``frequency`` (the grid of ``[outputs] spectra``), ``loaded_sleeper``,
+    and with ``time_histories`` ``time``; every variable has ``units`` and
+    ``long_name``.  netCDF-3 has no complex numbers: the mobility is stored as
+    ``nearest_sleeper_mobility_real`` and ``_imag``.  Names are character
+    arrays (dimension ``name_length``).  Global attributes: ``Conventions``,
+    ``title``, ``source`` (railvib version), ``history``, ``scenario_toml``,
+    ``levels_reference_m_per_s``, ``averaging_time_s``, ``passage_time_s``.
+    """
+    from scipy.io import netcdf_file
+
+    r = run.response
+    b = r.bands
+    names = list(run.built.receiver_names)
+    width = max(len(n.encode("utf-8")) for n in names)
+    ref = f"dB re {r.reference:g} m/s"
+    passage = r.band_levels_passage if r.band_levels_passage is not None else np.full_like(r.band_levels, np.nan)
+    with netcdf_file(path, "w", version=2) as nc:
+        nc.Conventions = "CF-1.8"
+        nc.title = f"railvib scenario {run.scenario.name}: ground-borne vibration at the receivers"
+        nc.source = f"railvib {summary['railvib_version']}"
+        nc.history = f"{summary['created_utc']} written by railvib run"
+        nc.scenario_toml = run.scenario.to_toml()
+        nc.levels_reference_m_per_s = r.reference
+        nc.averaging_time_s = r.duration
+        nc.passage_time_s = r.passage_time if r.passage_time else np.nan
+        dims = {"receiver": len(names), "name_length": width, "band": b.nominal.size, "basis": 2,
+                "loaded_sleeper": r.sleeper_positions.size}
+        if narrow is not None:
+            dims["frequency"] = narrow["frequency"].size
+        if run.scenario.outputs.time_histories:
+            dims["time"] = r.time.size
+        for dim, size in dims.items():
+            nc.createDimension(dim, size)
+
+        def var(name, data, dimensions, units, long_name, dtype="d", **attrs):
+            v = nc.createVariable(name, dtype, dimensions)
+            v[:] = data
+            v.units = units
+            v.long_name = long_name
+            for key, value in attrs.items():
+                setattr(v, key, value)
+
+        chars = np.zeros((len(names), width), dtype="S1")
+        for i, n in enumerate(names):
+            raw = n.encode("utf-8")
+            chars[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
+        var("receiver_name", chars, ("receiver", "name_length"), "1", "receiver name", dtype="c",
+            cf_role="timeseries_id")
+        var("x", r.receivers[:, 0], ("receiver",), "m", "receiver position along the track")
+        var("y", r.receivers[:, 1], ("receiver",), "m", "receiver distance from the track centre line")
+        var("band", b.nominal, ("band",), "Hz", "third-octave band, nominal centre frequency")
+        var("band_centre", b.centre, ("band",), "Hz", "third-octave band, exact centre frequency")
+        var("band_lower", b.lower, ("band",), "Hz", "third-octave band, lower edge")
+        var("band_upper", b.upper, ("band",), "Hz", "third-octave band, upper edge")
+        var("basis", np.array([0, 1]), ("basis",), "1", "averaging basis of the levels", dtype="i",
+            flag_values=np.array([0, 1], dtype="i"), flag_meanings="over_T normalised_to_passage_time")
+        levels = np.where(np.isfinite(np.stack([r.band_levels, passage], axis=1)),
+                          np.stack([r.band_levels, passage], axis=1), np.nan)
+        var("velocity_level", levels, ("receiver", "basis", "band"), ref,
+            "third-octave r.m.s. vertical velocity level", _FillValue=np.nan)
+        acc = [r.band_acceleration_levels()]
+        acc.append(r.band_acceleration_levels(passage=True) if r.passage_time else np.full_like(acc[0], np.nan))
+        acc = np.stack(acc, axis=1)
+        var("acceleration_level", np.where(np.isfinite(acc), acc, np.nan), ("receiver", "basis", "band"),
+            f"dB re {spectra.ACCELERATION_REF:g} m/s^2", "third-octave r.m.s. vertical acceleration level",
+            _FillValue=np.nan)
+        var("loaded_sleeper_position", r.sleeper_positions, ("loaded_sleeper",), "m",
+            "position along the track of the sleepers that load the ground")
+        var("nearest_sleeper", nearest, ("receiver",), "1",
+            "index (loaded_sleeper) of the sleeper nearest the receiver", dtype="i")
+        if narrow is not None:
+            var("frequency", narrow["frequency"], ("frequency",), "Hz", "frequency")
+            var("velocity_psd", narrow["psd"], ("receiver", "frequency"), "m2 s-2 Hz-1",
+                "one-sided vertical velocity power spectral density over T")
+            var("nearest_sleeper_mobility_real", narrow["mobility"].real, ("receiver", "frequency"),
+                "m s-1 N-1", "transfer mobility from the nearest sleeper, real part")
+            var("nearest_sleeper_mobility_imag", narrow["mobility"].imag, ("receiver", "frequency"),
+                "m s-1 N-1", "transfer mobility from the nearest sleeper, imaginary part")
+        if run.scenario.outputs.time_histories:
+            var("time", r.time, ("time",), "s", "time")
+            var("velocity", r.velocity, ("receiver", "time"), "m s-1",
+                "band-limited vertical velocity at the receiver")
 
 
 def ground_grid_indices(run: ScenarioRun) -> np.ndarray:

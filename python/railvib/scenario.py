@@ -81,7 +81,8 @@ other keys.
     (lengthen the pass-by by copies of the valid sleepers' forces, delayed by
     the travel time, thesis ch. 2.3.1; integers 0-100, default 0).
 ``[outputs]``
-    ``csv``, ``data`` (``"npz"`` or ``"none"``), ``figures``, ``report``
+    ``csv``, ``data`` (``"npz"``, ``"netcdf"``: ``results.nc``, CF-style
+    netCDF-3 with named dimensions and units, or ``"none"``), ``figures``, ``report``
     (booleans, default true), ``time_histories`` (default false: the
     velocity and sleeper-force histories and the whole pass-by,
     ``passby.npz``, are written only when true), ``spectra`` (narrow-band
@@ -160,7 +161,7 @@ _ISO2631_AXES = ("z", "xy", "combined")
 _ISO2631_FACTOR_NAMES = tuple(ISO2631_MULTIPLYING_FACTORS)
 _FTA_CATEGORIES = tuple(fta_criteria().general) + tuple(fta_criteria().special)
 _FTA_EVENTS = ("frequent", "occasional", "infrequent")
-_DATA_FORMATS = ("npz", "none")
+_DATA_FORMATS = ("npz", "netcdf", "none")
 #: What ``[outputs] spectra`` may ask for: third-octave levels only, narrow-band
 #: spectra on the ground's frequency grid, or on the fine force-spectrum grid.
 _SPECTRA_GRIDS = ("bands", "ground", "full")
