@@ -84,8 +84,14 @@ other keys.
     (lengthen the pass-by by copies of the valid sleepers' forces, delayed by
     the travel time, thesis ch. 2.3.1; integers 0-100, default 0).
 ``[outputs]``
-    ``csv``, ``data`` (``"npz"`` or ``"none"``), ``figures``, ``report``,
-    ``time_histories`` (booleans except ``data``).
+    ``csv``, ``data`` (``"npz"``, ``"netcdf"``: ``results.nc``, CF-style
+    netCDF-3 with named dimensions and units, or ``"none"``), ``figures``, ``report``
+    (booleans, default true), ``time_histories`` (default false: the
+    velocity and sleeper-force histories and the whole pass-by,
+    ``passby.npz``, are written only when true), ``spectra`` (narrow-band
+    spectra written: ``"bands"`` none, only third-octave levels;
+    ``"ground"``, the default, on the frequency grid the ground was evaluated
+    on; ``"full"`` on the fine grid of the force spectra).
 
 Errors: every problem found gives one line naming the key path (e.g.
 ``train.speed``), the bad value and what is allowed; all of them are collected
@@ -168,7 +174,10 @@ _ISO2631_AXES = ("z", "xy", "combined")
 _ISO2631_FACTOR_NAMES = tuple(ISO2631_MULTIPLYING_FACTORS)
 _FTA_CATEGORIES = tuple(fta_criteria().general) + tuple(fta_criteria().special)
 _FTA_EVENTS = ("frequent", "occasional", "infrequent")
-_DATA_FORMATS = ("npz", "none")
+_DATA_FORMATS = ("npz", "netcdf", "none")
+#: What ``[outputs] spectra`` may ask for: third-octave levels only, narrow-band
+#: spectra on the ground's frequency grid, or on the fine force-spectrum grid.
+_SPECTRA_GRIDS = ("bands", "ground", "full")
 
 
 def _ground_preset_names() -> tuple[str, ...]:
@@ -416,7 +425,8 @@ OUTPUT_FIELDS = {
     "data": _choice(_DATA_FORMATS, default="npz"),
     "figures": Field("bool", default=True),
     "report": Field("bool", default=True),
-    "time_histories": Field("bool", default=True),
+    "time_histories": Field("bool", default=False),
+    "spectra": _choice(_SPECTRA_GRIDS, default="ground"),
 }
 
 
@@ -578,7 +588,8 @@ class OutputSpec:
     data: str = "npz"
     figures: bool = True
     report: bool = True
-    time_histories: bool = True
+    time_histories: bool = False
+    spectra: str = "ground"
 
 
 @dataclass(frozen=True)
