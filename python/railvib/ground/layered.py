@@ -72,6 +72,20 @@ _SLOWEST = 0.6
 _LAYER_DECAY = 12.0
 #: smallest k r at the start of the complex tail paths
 _TAIL_KR = 8.0
+#: frequencies within this ratio share one wavenumber grid in a Hankel transform
+_GROUP_RATIO = 1.5
+#: at most this many frequencies per shared grid
+_GROUP_SIZE = 64
+#: Bessel-matrix entries (nodes x distances) computed at once
+_BESSEL_BLOCK = 1 << 21
+#: (Bessel order, kernel mix) of each axisymmetric component, in units of 1/(2 pi)
+_ORDER_TERMS = {
+    "zz": [(0, {"zz": 1.0})],
+    "rz": [(1, {"Lz": -1j})],
+    "zr": [(1, {"zL": -1j})],
+    "rr": [(0, {"LL": 0.5, "TT": 0.5}), (2, {"LL": -0.5, "TT": 0.5})],
+    "tt": [(0, {"LL": 0.5, "TT": 0.5}), (2, {"LL": 0.5, "TT": -0.5})],
+}
 
 
 # --------------------------------------------------------------------------
@@ -431,25 +445,42 @@ class LayeredHalfspace(GroundModel):
     # ------------------------------------------------------------ integration
 
     def _grid(self, omega, r_max, load_radius, res, rng, eta_min, dz, r_min=np.inf):
-        """Real-axis Gauss-Legendre nodes and weights in k for one circular frequency.
+        """Real-axis Gauss-Legendre nodes and weights in k for circular frequencies ``omega``.
+
+        ``omega`` is one circular frequency (rad/s) or an array of them that
+        share the grid: every panel is then at most as wide as the grid of each
+        frequency alone would make it (the pole-region grading runs from the
+        lowest frequency's ``k_lo`` to the highest one's ``k_hi``, the end is
+        the largest ``k_end``); for a single frequency the grid is the same.
 
         Returns ``(nodes, weights, k_end)``; the integral beyond ``k_end`` is
         taken along the complex paths of :meth:`_tail_grid` (point loads) or
         is included here (disc loads: the real axis is carried further).
         """
+        om = np.atleast_1d(np.asarray(omega, dtype=float))
+        om_lo, om_hi = float(om.min()), float(om.max())
         cps, css = self._speeds()
-        k_lo = 0.8 * omega / cps.max()
-        k_hi = omega / (_SLOWEST * css.min())
+        k_lo, k_lo_top = 0.8 * om_lo / cps.max(), 0.8 * om_hi / cps.max()
+        k_hi_low, k_hi = om_lo / (_SLOWEST * css.min()), om_hi / (_SLOWEST * css.min())
         span = r_max + load_radius
         w_osc = 2.0 * np.pi / span if span > 0 else np.inf
         h_min = self._h_min()
         w_smooth = min(w_osc, 1.0 / h_min if h_min else np.inf)
         n1 = max(1, int(math.ceil(k_lo * res / min(w_osc, k_lo))))
         edges = list(np.linspace(0.0, k_lo, n1 + 1))
+        # the narrowest panel of the uniform part [0, k_lo(omega)] over the group
+        k_lo_all = 0.8 * om / cps.max()
+        w_lin = float(np.min(k_lo_all / np.maximum(
+            1, np.ceil(k_lo_all * res / np.minimum(w_osc, k_lo_all)))))
         kk = k_lo
         step_rel = _POLE_PANEL * eta_min / res
         while kk < k_hi:
-            kk = min(kk + min(step_rel * kk, w_osc / res), k_hi)
+            width = min(step_rel * kk, w_osc / res)
+            if kk < k_lo_top:  # still the uniform part for a higher frequency
+                width = min(width, w_lin)
+            if kk >= k_hi_low:  # already the smooth part for a lower frequency
+                width = min(width, w_smooth / res, 0.25 * kk / res)
+            kk = min(kk + width, k_hi)
             edges.append(kk)
         k_end = k_hi * (1.0 + 0.25 * rng)
         if h_min:
@@ -520,6 +551,89 @@ class LayeredHalfspace(GroundModel):
     def _hankel(self, freq, r, comps, zl, zr, a, res, rng, eta_min):
         """Hankel-transform integration of the kernels (see the module docstring).
 
+        Frequencies within a ratio ``_GROUP_RATIO`` share one wavenumber grid
+        (:meth:`_grid` of the group), so that the transform of all distances
+        and frequencies of a group is one matrix product of the weighted
+        integrands (frequencies x nodes) with the Bessel matrix
+        ``J_n(k r)`` (nodes x distances), computed once per group.  Real axis
+        ``[0, K0]`` on graded Gauss-Legendre panels; for point loads the rest
+        ``[K0, inf)`` is split with ``J_n = (H_n^(1) + H_n^(2)) / 2`` and taken
+        along ``k = K0 + 1j t`` (H^(1)) and ``k = K0 - 1j t`` (H^(2), the
+        complex conjugate of H^(1) there), where the integrand decays as
+        exp(-t r) (no singularity lies beyond K0, so the paths are equivalent
+        to the real axis).  :meth:`_hankel_direct` is the plain reference.
+        """
+        out = {comp: np.empty((freq.size, r.size), dtype=complex) for comp in comps}
+        for sel in _frequency_groups(freq):
+            part = self._hankel_group(freq[sel], r, comps, zl, zr, a, res, rng, eta_min)
+            for comp in comps:
+                out[comp][sel] = part[comp]
+        return out
+
+    def _hankel_group(self, freq, r, comps, zl, zr, a, res, rng, eta_min):
+        """:meth:`_hankel` for frequencies that share one wavenumber grid."""
+        omega = 2.0 * np.pi * freq
+        r_max, r_min = float(np.max(r)), float(np.min(r))
+        dz = abs(zl - zr)
+        contour = a == 0.0
+        nodes, wts, k_end = self._grid(omega, r_max, a, res, rng, eta_min, dz,
+                                       r_min if contour else np.inf)
+        if contour:
+            t, wt = self._tail_grid(r_min, r_max, res, rng, dz)
+            k_up = k_end + 1j * t
+            k = np.concatenate([nodes, k_up, np.conj(k_up)])
+            w = np.concatenate([wts, 0.5j * wt, -0.5j * wt])
+        else:
+            k_up = None
+            k, w = nodes, wts
+        n_f, n_k = omega.size, k.size
+        need_sh = any(c in ("rr", "tt") for c in comps)
+        g, gsh = self._flex_flat(np.tile(k, n_f), np.repeat(omega, n_k), zl, zr, sh=need_sh)
+        kern = {"LL": g[:, 0, 0], "Lz": g[:, 0, 1], "zL": g[:, 1, 0], "zz": g[:, 1, 1]}
+        if need_sh:
+            kern["TT"] = gsh
+        kern = {key: val.reshape(n_f, n_k) for key, val in kern.items()}
+        subtract = dz == 0.0
+        if subtract:
+            asym = self._asymptotes(omega)
+            q = omega / self.layers[0].cs  # real, > 0
+        load = 2.0 * special.j1(k.real * a) / (k.real * a) if a > 0 else None
+
+        # weighted integrands (frequencies x nodes) of every (component, order),
+        # stacked per Bessel order; the closed-form parts are added per row
+        rows = {}
+        for comp in comps:
+            for order, mix in _ORDER_TERMS[comp]:
+                integrand = sum(cf * kern[key] for key, cf in mix.items()) * k
+                closed = 0.0
+                if subtract:
+                    a0 = sum(cf * asym[key][0] for key, cf in mix.items())[:, None]
+                    a2 = sum(cf * asym[key][1] for key, cf in mix.items())[:, None]
+                    if a > 0:
+                        integrand = (integrand - a0) * load
+                        closed = a0 * _disc_integral(order, r, a)[None, :]
+                    else:
+                        integrand = integrand - a0 - a2 * _order_shape(order, k, q[:, None])
+                        closed = a0 / r[None, :] + a2 * _order_closed(order, r[None, :],
+                                                                      q[:, None])
+                elif a > 0:
+                    integrand = integrand * load
+                rows.setdefault(order, []).append((comp, w * integrand, closed))
+        results = {comp: np.zeros((n_f, r.size), dtype=complex) for comp in comps}
+        for order, items in rows.items():
+            stacked = np.concatenate([wi for _, wi, _ in items], axis=0)
+            part = _hankel_product(order, stacked, nodes, k_up, r)
+            for i, (comp, _, closed) in enumerate(items):
+                results[comp] += part[i * n_f:(i + 1) * n_f] + closed
+        return {comp: val / (2.0 * np.pi) for comp, val in results.items()}
+
+    def _hankel_direct(self, freq, r, comps, zl, zr, a, res, rng, eta_min):
+        """Hankel-transform integration, the direct form: the reference of :meth:`_hankel`.
+
+        One wavenumber grid per frequency and the Bessel functions evaluated
+        for every (node, distance) of every frequency.  Kept as the plain
+        reference for the tests and ``benches/bench_layered.py``.
+
         Real axis ``[0, K0]`` on graded Gauss-Legendre panels; for point loads
         the rest ``[K0, inf)`` is split with ``J_n = (H_n^(1) + H_n^(2)) / 2``
         and taken along ``k = K0 + 1j t`` (H^(1)) and ``k = K0 - 1j t`` (H^(2)),
@@ -571,14 +685,7 @@ class LayeredHalfspace(GroundModel):
             q = omega_f / self.layers[0].cs  # real, > 0
         load = 2.0 * special.j1(k.real * a) / (k.real * a) if a > 0 else None
 
-        # (Bessel order, kernel mix) for each component, in units of 1/(2 pi)
-        terms = {
-            "zz": [(0, {"zz": 1.0})],
-            "rz": [(1, {"Lz": -1j})],
-            "zr": [(1, {"zL": -1j})],
-            "rr": [(0, {"LL": 0.5, "TT": 0.5}), (2, {"LL": -0.5, "TT": 0.5})],
-            "tt": [(0, {"LL": 0.5, "TT": 0.5}), (2, {"LL": 0.5, "TT": -0.5})],
-        }
+        terms = _ORDER_TERMS
         bessel = {}
         results = {}
         for comp in comps:
@@ -850,6 +957,50 @@ def _bessel(order: int, x: np.ndarray) -> np.ndarray:
     if order == 1:
         return special.j1(x)
     return special.jv(order, x)
+
+
+def _frequency_groups(freq: np.ndarray) -> list[np.ndarray]:
+    """Indices of the frequencies that share one wavenumber grid: ascending runs
+    within the ratio ``_GROUP_RATIO`` and at most ``_GROUP_SIZE`` long."""
+    order = np.argsort(freq, kind="stable")
+    groups, start = [], 0
+    for i in range(1, order.size + 1):
+        if (i == order.size or freq[order[i]] > _GROUP_RATIO * freq[order[start]]
+                or i - start >= _GROUP_SIZE):
+            groups.append(order[start:i])
+            start = i
+    return groups
+
+
+def _hankel_product(order, weighted, nodes, k_up, r):
+    """Sum over the wavenumber nodes of the weighted integrands times the Bessel matrix.
+
+    ``weighted`` (n_rows, n_k): the integrand times the quadrature weight at
+    the real-axis ``nodes`` (n_real,), then (point loads) at the upper tail
+    path ``k_up`` (n_t,) and at its complex conjugate, the lower path.  Returns
+    (n_rows, n_r): ``weighted @ B`` with ``B = J_n(k r)`` on the real axis,
+    ``H_n^(1)(k r)`` on the upper path and ``H_n^(2)(conj(k) r) =
+    conj(H_n^(1)(k r))`` on the lower one (real order, real r), computed in
+    blocks of distances.
+    """
+    n_real = nodes.size
+    w_real = weighted[:, :n_real]
+    # a real Bessel matrix: multiply the real and imaginary parts separately
+    w_ri = np.concatenate([w_real.real, w_real.imag], axis=0)
+    n_rows = weighted.shape[0]
+    out = np.empty((n_rows, r.size), dtype=complex)
+    n_t = 0 if k_up is None else k_up.size
+    step = max(1, _BESSEL_BLOCK // max(1, n_real + n_t))
+    for j0 in range(0, r.size, step):
+        rj = r[j0:j0 + step]
+        p = w_ri @ _bessel(order, np.outer(nodes, rj))
+        block = p[:n_rows] + 1j * p[n_rows:]
+        if n_t:
+            h = _hankel_fn(1, order, np.outer(k_up, rj))
+            block += weighted[:, n_real:n_real + n_t] @ h
+            block += weighted[:, n_real + n_t:] @ np.conj(h)
+        out[:, j0:j0 + step] = block
+    return out
 
 
 def _graded(start, end, max_width, rel_width):
