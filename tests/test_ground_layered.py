@@ -467,3 +467,43 @@ def test_large_argument_hankel_expansion_matches_scipy():
             ref = fn(order, z)
             ok = np.isfinite(ref) & (np.abs(ref) > 1e-300)
             np.testing.assert_allclose(_hankel_fn(kind, order, z[ok]), ref[ok], rtol=1e-12)
+
+
+def _direct_and_fast(model, f, r, comps, load_radius=0.0, receiver_depth=0.0):
+    eta = model._check_damping()
+    args = (np.asarray(f, dtype=float), np.asarray(r, dtype=float), comps, 0.0, receiver_depth,
+            load_radius, 1.0, 1.0, eta)
+    return model._hankel_direct(*args), model._hankel(*args)
+
+
+def test_shared_grid_matrix_product_equals_the_direct_transform_for_one_frequency():
+    # A frequency alone gets the same grid as the direct form: only the
+    # arithmetic (one matrix product, H^(2) as the conjugate of H^(1)) differs.
+    model = ground("two_layer")
+    r = np.array([0.7, 4.0, 6.3, 10.0, 24.0, 61.0])
+    comps = ("zz", "rz", "zr", "rr", "tt")
+    for f in ([3.0], [140.0]):
+        direct, fast = _direct_and_fast(model, f, r, comps)
+        for comp in comps:
+            scale = np.abs(direct[comp]).max()
+            np.testing.assert_allclose(fast[comp], direct[comp], rtol=1e-9, atol=1e-12 * scale)
+
+
+def test_shared_grid_of_a_frequency_block_matches_the_direct_transform():
+    # Blocks of ground frequencies (as hybrid.ground_mobilities evaluates them:
+    # 8 frequencies 0.25 Hz apart, and a spread set) on one shared grid, against
+    # one grid per frequency: differences are the quadrature error (< 1e-5 of
+    # the largest response at a frequency, i.e. < 1e-4 dB), for point and disc
+    # loads and a buried receiver.
+    r = np.hypot(np.arange(-20.0, 21.0, 1.016) + 0.3, 4.0)
+    blocks = (2.0 + 0.25 * np.arange(8), 140.0 + 0.25 * np.arange(8), np.geomspace(5.0, 40.0, 6))
+    for name in ("soft", "two_layer"):
+        model = ground(name)
+        for f in blocks:
+            for comps, a, depth in ((("zz", "rr", "tt"), 0.0, 0.0), (("zz",), 0.3, 0.0),
+                                    (("rz",), 0.0, 1.5)):
+                direct, fast = _direct_and_fast(model, f, r, comps, a, depth)
+                for comp in comps:
+                    scale = np.abs(direct[comp]).max(axis=1, keepdims=True)
+                    err = np.abs(fast[comp] - direct[comp]) / scale
+                    assert err.max() < 1e-5, (name, f[0], comp, a, depth, err.max())
