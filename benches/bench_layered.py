@@ -7,7 +7,15 @@ and their cost, the accuracy (change when wavenumber resolution and range are
 doubled) and the speed ratio against a plain per-(f, k) Python loop that
 assembles and solves the same matrices one at a time with numpy.
 
-Run: python3 benches/bench_layered.py
+A second part ("per_frequency") times the Hankel transform of the built-in
+soft_regular geometry (159 sleepers 1.016 m apart, receivers 4, 6, 8, 10 m
+from the track: 636 sleeper-receiver distances) on blocks of 8 ground
+frequencies 0.25 Hz apart (as hybrid.ground_mobilities evaluates them), the
+direct reference form (one grid per frequency, Bessel functions per
+(node, distance)) against the fast path (one grid per block, one matrix
+product), with the CPU time per frequency split into its parts.
+
+Run: python3 benches/bench_layered.py [--per-frequency-only]
 """
 
 from __future__ import annotations
@@ -15,12 +23,14 @@ from __future__ import annotations
 import json
 import os
 import platform
+import sys
 import time
 
 import numpy as np
 
 from railvib.ground import _stiffness as st
 from railvib.ground import ground
+from railvib.ground import layered
 
 
 def loop_flexibility(k, omega, sublayers, halfspace):
@@ -41,7 +51,80 @@ def loop_flexibility(k, omega, sublayers, halfspace):
     return out
 
 
+def soft_regular_distances() -> np.ndarray:
+    """The 636 sleeper-receiver distances of the built-in soft_regular scenario, m."""
+    sleeper_x = -80.528 + 1.016 * np.arange(159)
+    return np.hypot(sleeper_x[None, :], np.array([4.0, 6.0, 8.0, 10.0])[:, None]).ravel()
+
+
+class _Timer:
+    """CPU time (process_time, all threads) spent in wrapped functions, by part."""
+
+    def __init__(self):
+        self.parts: dict[str, float] = {}
+        self._saved = []
+
+    def wrap(self, owner, name, part):
+        original = getattr(owner, name)
+
+        def timed(*args, **kwargs):
+            t0 = time.process_time()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.parts[part] = self.parts.get(part, 0.0) + time.process_time() - t0
+
+        self._saved.append((owner, name, original))
+        setattr(owner, name, timed)
+
+    def restore(self):
+        for owner, name, original in reversed(self._saved):
+            setattr(owner, name, original)
+
+
+def per_frequency(model_name: str = "soft") -> dict:
+    model = ground(model_name)
+    r = soft_regular_distances()
+    eta = model._check_damping()
+    out = {}
+    for f0 in (2.0, 50.0, 142.0, 249.0):
+        f = f0 + 0.25 * np.arange(8)
+        entry = {}
+        for label, method in (("direct", model._hankel_direct), ("fast", model._hankel)):
+            timer = _Timer()
+            timer.wrap(st, "flexibility", "flexibility")
+            timer.wrap(layered, "_bessel", "bessel_real_axis")
+            timer.wrap(layered, "_hankel_fn", "hankel_tails")
+            timer.wrap(layered.LayeredHalfspace, "_grid", "grid")
+            try:
+                t0, c0 = time.perf_counter(), time.process_time()
+                res = method(f, r, ("zz",), 0.0, 0.0, 0.0, 1.0, 1.0, eta)["zz"]
+                wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            finally:
+                timer.restore()
+            parts = {k: round(1e3 * v / f.size, 3) for k, v in timer.parts.items()}
+            parts["sums_and_rest"] = round(1e3 * (cpu - sum(timer.parts.values())) / f.size, 3)
+            entry[label] = {"cpu_ms_per_frequency": round(1e3 * cpu / f.size, 3),
+                            "wall_ms_per_frequency": round(1e3 * wall / f.size, 3),
+                            "parts_cpu_ms_per_frequency": parts}
+            entry.setdefault("values", {})[label] = res
+        nodes = model._grid(2 * np.pi * f, float(r.max()), 0.0, 1.0, 1.0, eta, 0.0, float(r.min()))[0]
+        direct, fast = entry.pop("values").values()
+        scale = np.abs(direct).max(axis=1, keepdims=True)
+        entry["real_axis_nodes_per_block"] = int(nodes.size)
+        entry["max_difference_over_largest_response"] = float(np.max(np.abs(fast - direct) / scale))
+        entry["speed_ratio_cpu"] = round(entry["direct"]["cpu_ms_per_frequency"]
+                                         / entry["fast"]["cpu_ms_per_frequency"], 2)
+        out[f"{f0:g}-{f[-1]:g} Hz"] = entry
+    return {"benchmark": f"Hankel transform per ground frequency, {model_name} ground, "
+                         f"{r.size} distances 4-81 m (soft_regular), blocks of 8 frequencies",
+            "blocks": out}
+
+
 def main() -> None:
+    if "--per-frequency-only" in sys.argv:
+        print(json.dumps(per_frequency(), indent=2))
+        return
     model = ground("two_layer")
     f = np.geomspace(1.0, 250.0, 97)
     r = np.array([4.0, 6.0, 8.0, 10.0, 24.0])
@@ -108,6 +191,7 @@ def main() -> None:
             "speed_ratio": round(loop_time / vec_time, 1),
             "max_relative_difference": agree,
         },
+        "per_frequency": per_frequency(),
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpus": os.cpu_count()},
     }, indent=2))
