@@ -1,4 +1,6 @@
-//! 2.5D boundary-element ground solver (issue 6).
+//! 2.5D boundary-element ground solver (`railvib.ground.bem25d`): the
+//! boundary integral equations of the thesis ch. 2.2.2 for a cross-section
+//! invariant along the track, solved per (frequency, track wavenumber).
 //!
 //! Conventions: SI units, time dependence exp(+i omega t), hysteretic damping
 //! as complex Lame constants (1 + i eta); x along the track (the wavenumber
