@@ -75,6 +75,43 @@ def _core():
 # --------------------------------------------------------------------------
 
 
+def _index(name: str, value, n: int, what: str) -> int:
+    """An integer index in [0, n - 1] (ValueError naming ``name`` otherwise)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        v._fail(name, value, f"must be an integer {what} index")
+    if not 0 <= int(value) < n:
+        v._fail(name, value, f"must be a {what} index in [0, {n - 1}]")
+    return int(value)
+
+
+def _truncated_ends(entries, n_nodes: int, elements: np.ndarray, domains: list) -> tuple:
+    """``Mesh.truncated_ends`` checked: (domain, node) pairs, each node an
+    open end of that sub-domain's boundary (an end node of exactly one of its
+    elements)."""
+    try:
+        pairs = [tuple(e) for e in entries]
+    except TypeError:
+        v._fail("truncated_ends", entries, "must be a sequence of (domain, node) pairs")
+    open_ends = []
+    for idx, _ in domains:
+        ends = elements[idx][:, [0, 2]].ravel()
+        count = np.bincount(ends, minlength=n_nodes)
+        mids = set(int(n) for n in elements[idx][:, 1])
+        open_ends.append(sorted(int(n) for n in np.flatnonzero(count == 1) if int(n) not in mids))
+    out = []
+    for t, pair in enumerate(pairs):
+        name = f"truncated_ends[{t}]"
+        if len(pair) != 2:
+            v._fail(name, pair, "must be a (domain, node) pair")
+        d = _index(f"{name} = {pair!r}: domain", pair[0], len(domains), "sub-domain")
+        n = _index(f"{name} = {pair!r}: node", pair[1], n_nodes, "node")
+        if n not in open_ends[d]:
+            v._fail(name, pair, f"node {n} is not an open end of the boundary of sub-domain {d} "
+                    f"(its open ends are nodes {open_ends[d]})")
+        out.append((d, n))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class Mesh:
     """A 2.5D boundary-element mesh.
@@ -129,7 +166,7 @@ class Mesh:
             doms.append((idx, flip))
         if not doms:
             v._fail("domains", self.domains, "needs at least one sub-domain")
-        ends = tuple((int(a), int(b)) for a, b in self.truncated_ends)
+        ends = _truncated_ends(self.truncated_ends, nodes.shape[0], el, doms)
         object.__setattr__(self, "nodes", nodes)
         object.__setattr__(self, "elements", el.astype(np.int64))
         object.__setattr__(self, "domains", tuple(doms))
