@@ -10,6 +10,7 @@
 
 pub mod error;
 pub mod fe;
+pub mod memory;
 pub mod parallel;
 pub mod timedomain;
 pub mod track_fe;

@@ -59,6 +59,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::error::{require_non_negative, require_positive, RailvibError, Result};
 use crate::fe::{hermite_shape, to_sparse, DampingModel, Triplets};
+use crate::memory;
 use crate::track_fe::FeTrack;
 use crate::twisted::TwistedStep;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -287,15 +288,23 @@ impl History {
     }
 
     /// Make room for at least `additional` more records; `touch`: map the
-    /// new memory now (see [`prefault`]) rather than on first write.
-    pub fn reserve(&mut self, additional: usize, touch: bool) {
-        let needed = self.len + additional;
+    /// new memory now (see [`prefault`]) rather than on first write.  A
+    /// buffer too large to allocate is an error (nothing changes).
+    pub fn reserve(&mut self, additional: usize, touch: bool) -> Result<()> {
+        let needed = self.len.checked_add(additional).ok_or_else(|| RailvibError::OutOfMemory {
+            quantity: format!("time history of {} channels", self.n_channels),
+            bytes: None,
+        })?;
         if needed <= self.capacity || self.n_channels == 0 {
             self.capacity = self.capacity.max(needed);
-            return;
+            return Ok(());
         }
-        let capacity = needed.max(2 * self.capacity);
-        let mut data = vec![0.0; self.n_channels * capacity];
+        let grown = needed.max(self.capacity.saturating_mul(2));
+        let (capacity, mut data) = match self.zeroed(grown) {
+            Ok(data) => (grown, data),
+            Err(_) if grown > needed => (needed, self.zeroed(needed)?),
+            Err(e) => return Err(e),
+        };
         if touch {
             prefault(&mut data);
         }
@@ -304,6 +313,13 @@ impl History {
         }
         self.data = data;
         self.capacity = capacity;
+        Ok(())
+    }
+
+    /// A zeroed buffer for `capacity` records of every channel.
+    fn zeroed(&self, capacity: usize) -> Result<Vec<f64>> {
+        let what = format!("time history of {} channels x {capacity} records", self.n_channels);
+        memory::zeroed_vec::<f64>(&what, memory::count_of(&what, &[self.n_channels, capacity])?)
     }
 
     /// Records that fit without growing.
@@ -319,7 +335,11 @@ impl History {
             return;
         }
         if self.len + n_rows > self.capacity {
-            self.reserve(self.capacity.max(n_rows).max(16), false);
+            // Not reached: `Simulation::new` and `Simulation::advance`
+            // reserve the records (fallibly) before they are made.
+            if let Err(e) = self.reserve(self.capacity.max(n_rows).max(16), false) {
+                panic!("records appended beyond the reserved room: {e}");
+            }
         }
         let (cap, len) = (self.capacity, self.len);
         for ch in 0..nc {
@@ -395,12 +415,13 @@ impl Records {
     }
 
     /// Make room for `n` more records (`touch`: map the memory now).
-    fn reserve(&mut self, n: usize, touch: bool) {
-        self.time.reserve(n);
-        self.newton_iterations.reserve(n);
+    fn reserve(&mut self, n: usize, touch: bool) -> Result<()> {
+        memory::try_reserve(&mut self.time, "record times", n)?;
+        memory::try_reserve(&mut self.newton_iterations, "record Newton iteration counts", n)?;
         for h in self.histories_mut() {
-            h.reserve(n, touch);
+            h.reserve(n, touch)?;
         }
+        Ok(())
     }
 
     /// Move `n_rows` record rows (row-major, [`Records::width`] values each) to the histories.
@@ -917,6 +938,10 @@ impl Kinematics {
 /// Slots of the look-ahead ring (steps computed ahead of the stepping loop).
 const LOOK_AHEAD: usize = 8;
 
+/// Columns of the inverse effective track matrix solved at a time in
+/// [`Simulation::new`] (bounds that dense block to n_t x 256 values).
+const INVERSE_BLOCK: usize = 256;
+
 /// Record blocks staged by the stepping loop for the look-ahead thread.
 const RECORD_BLOCKS: usize = 4;
 
@@ -1116,6 +1141,12 @@ impl Simulation {
         if o.output_every == 0 {
             return Err(RailvibError::invalid("output_every", 0, "must be >= 1"));
         }
+        if o.max_newton_iterations == 0 {
+            return Err(RailvibError::invalid("max_newton_iterations", 0, "must be >= 1"));
+        }
+        if o.threads > 2 {
+            return Err(RailvibError::invalid("threads", o.threads, "must be 0 (automatic), 1 or 2"));
+        }
         if !o.front_position.is_finite() || !o.lateral_offset.is_finite() {
             return Err(RailvibError::invalid("front_position", o.front_position, "must be finite"));
         }
@@ -1256,34 +1287,44 @@ impl Simulation {
         let free_step = TwistedStep::new(n_t, eff_b.bw, &mass_b.band, &damp_b.band, &eff_b.band)?;
         // Columns of the inverse for every dof a wheel can load.
         let mut col_of_dof = vec![usize::MAX; n_t];
-        let mut n_cols = 0;
+        let mut dof_of_col = Vec::new();
         for dofs in &track.element_dofs {
             for &d in dofs {
                 if col_of_dof[d] == usize::MAX {
-                    col_of_dof[d] = n_cols;
-                    n_cols += 1;
+                    col_of_dof[d] = dof_of_col.len();
+                    dof_of_col.push(d);
                 }
             }
         }
-        let mut zm = Mat::<f64>::zeros(n_t, n_cols);
-        for (d, &c) in col_of_dof.iter().enumerate() {
-            if c != usize::MAX {
-                zm[(d, c)] = 1.0;
-            }
-        }
-        llt.solve_in_place(zm.as_mut());
+        let n_cols = dof_of_col.len();
+        // Solved INVERSE_BLOCK columns at a time (the whole n_t x n_cols
+        // inverse would grow as the square of the track length) and kept
+        // only where they are not negligible.
+        let block = n_cols.clamp(1, INVERSE_BLOCK);
+        let mut zm = memory::zeros_mat("inverse columns of the effective track matrix", n_t, block)?;
         let mut z_cols = Vec::new();
         let mut z_lo = Vec::with_capacity(n_cols);
         let mut z_off = vec![0usize];
-        for c in 0..n_cols {
-            let col: Vec<f64> = eff_b.perm.iter().map(|&r| zm[(r, c)]).collect();
-            let big = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let keep = |v: &f64| v.abs() > 1e-17 * big;
-            let lo = col.iter().position(keep).unwrap_or(0);
-            let hi = col.iter().rposition(keep).map_or(lo, |h| h + 1);
-            z_cols.extend_from_slice(&col[lo..hi]);
-            z_lo.push(lo);
-            z_off.push(z_cols.len());
+        for c0 in (0..n_cols).step_by(block) {
+            let nb = block.min(n_cols - c0);
+            for j in 0..nb {
+                for i in 0..n_t {
+                    zm[(i, j)] = 0.0;
+                }
+                zm[(dof_of_col[c0 + j], j)] = 1.0;
+            }
+            llt.solve_in_place(zm.as_mut().subcols_mut(0, nb));
+            for j in 0..nb {
+                let col: Vec<f64> = eff_b.perm.iter().map(|&r| zm[(r, j)]).collect();
+                let big = col.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let keep = |v: &f64| v.abs() > 1e-17 * big;
+                let lo = col.iter().position(keep).unwrap_or(0);
+                let hi = col.iter().rposition(keep).map_or(lo, |h| h + 1);
+                memory::try_reserve(&mut z_cols, "stored columns of the inverse effective track matrix", hi - lo)?;
+                z_cols.extend_from_slice(&col[lo..hi]);
+                z_lo.push(lo);
+                z_off.push(z_cols.len());
+            }
         }
         drop(zm);
         // Widest union of the stored ranges of one element's four columns (g_j).
@@ -1423,6 +1464,7 @@ impl Simulation {
             ..Records::default()
         };
         sim.staging = vec![0.0; Records::BLOCK * sim.records.width()];
+        sim.reserve_records(1)?;
         sim.record();
         sim.flush_records();
         Ok(sim)
@@ -1442,12 +1484,12 @@ impl Simulation {
 
     /// Reserve room for `n` more records (no reallocation, and no copy of the
     /// long histories, while stepping).
-    pub fn reserve_records(&mut self, n: usize) {
+    pub fn reserve_records(&mut self, n: usize) -> Result<()> {
         // With the look-ahead thread the histories are written (and their
         // pages first touched) on that thread; on one thread, map them now
         // rather than in the stepping loop.
         let touch = self.threads() < 2;
-        self.records.reserve(n, touch);
+        self.records.reserve(n, touch)
     }
 
     /// Threads the stepping loop uses (see [`SimOptions::threads`]).
@@ -1531,10 +1573,11 @@ impl Simulation {
 
     #[inline(always)]
     fn advance_impl<const FMA: bool>(&mut self, n_steps: usize) -> Result<()> {
-        let records_ahead = (self.step + n_steps) / self.options.output_every - self.step / self.options.output_every;
+        let last = self.step.checked_add(n_steps).ok_or_else(|| RailvibError::invalid("n_steps", n_steps, "too many steps"))?;
+        let records_ahead = last / self.options.output_every - self.step / self.options.output_every;
         let room = self.records.sleeper_force.capacity_left();
         if room < records_ahead {
-            self.reserve_records(records_ahead);
+            self.reserve_records(records_ahead)?;
         }
         let result = if self.threads() >= 2 && n_steps >= 4 * LOOK_AHEAD {
             self.advance_look_ahead::<FMA>(n_steps)
@@ -1579,7 +1622,7 @@ impl Simulation {
                     ring.produce(&kin, first, n_steps, &mut records);
                     records
                 })
-                .map_err(|e| RailvibError::NoConvergence(format!("could not start the look-ahead thread: {e}")))?
+                .map_err(|e| RailvibError::System(format!("could not start the look-ahead thread (threads = 2; threads = 1 runs without it): {e}")))?
         };
         let width = self.staging.len() / Records::BLOCK;
         let mut block_index = 0usize;
@@ -1588,7 +1631,7 @@ impl Simulation {
         for k in 0..n_steps {
             wait_until(|| k < ring.produced.load(Ordering::Acquire) || ring.failed.load(Ordering::Acquire));
             if k >= ring.produced.load(Ordering::Acquire) {
-                result = Err(RailvibError::NoConvergence("the look-ahead thread stopped".into()));
+                result = Err(RailvibError::System(format!("the look-ahead thread stopped before step {} of this advance", k + 1)));
                 break;
             }
             let mut slot = ring.slots[k % LOOK_AHEAD].lock().unwrap_or_else(std::sync::PoisonError::into_inner);
@@ -1628,7 +1671,7 @@ impl Simulation {
             Ok(records) => self.records = records,
             Err(_) => {
                 if result.is_ok() {
-                    result = Err(RailvibError::NoConvergence("the look-ahead thread panicked".into()));
+                    result = Err(RailvibError::System("the look-ahead thread panicked (its message is on stderr)".into()));
                 }
             }
         }

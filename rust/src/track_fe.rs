@@ -12,6 +12,7 @@
 
 use crate::error::{require_non_negative, require_positive, RailvibError, Result};
 use crate::fe::{hermite_shape, Beam, Spring, Structure};
+use crate::memory;
 
 /// Track parameters, per rail seat for pad, sleeper and support.
 #[derive(Clone, Debug, PartialEq)]
@@ -158,7 +159,12 @@ impl FeTrack {
         require_positive("length", params.length)?;
         let per_spacing = whole_ratio("sleeper_spacing", params.sleeper_spacing, params.element_length)?;
         let n_spacings = whole_ratio("length", params.length, params.sleeper_spacing)?;
-        let n_elements = per_spacing * n_spacings;
+        let n_elements = memory::count_of("FE track elements (length / element_length)", &[per_spacing, n_spacings])?;
+        // Every dof count below is a small multiple of the node count: bound
+        // it so that none of them can overflow.
+        if n_elements >= usize::MAX / 16 {
+            return Err(RailvibError::OutOfMemory { quantity: format!("FE track of {n_elements} elements (length / element_length)"), bytes: None });
+        }
         let n_nodes = n_elements + 1;
         let n_sleepers = n_spacings + 1;
         let rigid_pad = params.pad_stiffness.is_infinite();
@@ -216,6 +222,12 @@ impl FeTrack {
         let invert0 = n_base_dofs;
         let n_dofs = n_base_dofs + if params.invert.is_some() { 2 * n_nodes } else { 0 };
         let mut structure = Structure::new(n_dofs);
+        // The model's own arrays (a few hundred bytes per node), allocated
+        // fallibly: an impossible track size is an error, not an abort.
+        let n_beams = n_elements * if params.invert.is_some() { 2 } else { 1 } + 2 * joint_node.map_or(0, |(_, ps)| ps);
+        memory::try_reserve(&mut structure.beams, "FE track beam elements", n_beams)?;
+        memory::try_reserve(&mut structure.springs, "FE track springs", 2 * n_sleepers + n_nodes + 4)?;
+        memory::try_reserve(&mut structure.masses, "FE track masses", n_sleepers)?;
         if let Some(inv) = &params.invert {
             for e in 0..n_elements {
                 let d = invert0 + 2 * e;
@@ -238,7 +250,7 @@ impl FeTrack {
                 })?;
             }
         }
-        let mut element_dofs = Vec::with_capacity(n_elements);
+        let mut element_dofs = memory::with_capacity("FE track element dofs", n_elements)?;
         for e in 0..n_elements {
             let mut dofs = [2 * e, 2 * e + 1, 2 * e + 2, 2 * e + 3];
             if let Some((node, _)) = joint_node {
@@ -256,9 +268,9 @@ impl FeTrack {
                 loss_factor: params.rail_loss_factor,
             })?;
         }
-        let mut sleeper_node = Vec::with_capacity(n_sleepers);
-        let mut sleeper_dof = Vec::with_capacity(n_sleepers);
-        let mut support_base_dof = Vec::with_capacity(n_sleepers);
+        let mut sleeper_node = memory::with_capacity("FE track sleepers", n_sleepers)?;
+        let mut sleeper_dof = memory::with_capacity("FE track sleepers", n_sleepers)?;
+        let mut support_base_dof = memory::with_capacity("FE track sleepers", n_sleepers)?;
         for s in 0..n_sleepers {
             let node = s * per_spacing;
             let rail_dof = 2 * node;
@@ -318,7 +330,8 @@ impl FeTrack {
             }
             _ => None,
         };
-        let node_x = (0..n_nodes).map(|i| i as f64 * params.element_length).collect();
+        let mut node_x = memory::with_capacity("FE track node positions", n_nodes)?;
+        node_x.extend((0..n_nodes).map(|i| i as f64 * params.element_length));
         Ok(FeTrack { params, structure, n_nodes, node_x, sleeper_node, sleeper_dof, element_dofs, joint, support_base_dof })
     }
 

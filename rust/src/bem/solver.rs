@@ -334,13 +334,14 @@ fn find_mirror(p: &Problem, node_domains: &[Vec<usize>], tol: f64) -> Option<Vec
             }
         }
     }
+    // (Model::new has checked every index; an unchecked one means no symmetry.)
     for &(d, n) in &p.truncated_ends {
-        if !p.truncated_ends.contains(&(d, m[n])) {
+        if !m.get(n).is_some_and(|&mn| p.truncated_ends.contains(&(d, mn))) {
             return None;
         }
     }
     for &(n, _) in &p.loads {
-        if m[n] != n {
+        if m.get(n) != Some(&n) {
             return None;
         }
     }
@@ -413,6 +414,30 @@ impl Model {
             }
             domain_nodes.push(nodes);
             adj.push(a);
+        }
+        // truncated ends: each an open end of its sub-domain's boundary
+        for (t, &(d, n)) in problem.truncated_ends.iter().enumerate() {
+            let entry = format!("truncated_ends[{t}]");
+            let value = format!("(domain {d}, node {n})");
+            if d >= problem.domains.len() {
+                return Err(RailvibError::invalid(&entry, value, &format!("domain must be in [0, {}]", problem.domains.len() - 1)));
+            }
+            if n >= nn {
+                return Err(RailvibError::invalid(&entry, value, &format!("node must be in [0, {}]", nn - 1)));
+            }
+            let open_end = adj[d].get(&n).is_some_and(|list| list.len() == 1 && list[0].1 != 1);
+            if !open_end {
+                let mut ends: Vec<usize> = (adj[d].iter())
+                    .filter(|(_, list)| list.len() == 1 && list[0].1 != 1)
+                    .map(|(&node, _)| node)
+                    .collect();
+                ends.sort_unstable();
+                return Err(RailvibError::invalid(
+                    &entry,
+                    value,
+                    &format!("node {n} is not an open end of the boundary of sub-domain {d} (its open ends are nodes {ends:?})"),
+                ));
+            }
         }
         for (n, ds) in node_domains.iter().enumerate() {
             if ds.is_empty() {

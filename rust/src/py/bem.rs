@@ -9,7 +9,18 @@ use crate::bem::green::Material;
 use crate::bem::solver::{Bc, DomainSpec, Model, Problem};
 
 /// One BE sub-domain: (cp, cs, rho, loss_factor, element indices, flipped flags).
-type DomainArg<'py> = (f64, f64, f64, f64, Vec<usize>, Vec<bool>);
+type DomainArg<'py> = (f64, f64, f64, f64, Vec<i64>, Vec<bool>);
+
+/// An index from Python checked against `0..n`: `name = value` and the valid
+/// range in the message (Python ints arrive as i64, so a negative index is
+/// this ValueError rather than an OverflowError).
+fn index(name: &str, value: i64, n: usize, what: &str) -> PyResult<usize> {
+    match usize::try_from(value) {
+        Ok(i) if i < n => Ok(i),
+        _ if n == 0 => Err(PyValueError::new_err(format!("{name} = {value}: there is no {what} (0 of them)"))),
+        _ => Err(PyValueError::new_err(format!("{name} = {value}: must be a {what} index in [0, {}]", n - 1))),
+    }
+}
 
 /// Solve a 2.5D BE model over (frequency, wavenumber) pairs.
 ///
@@ -25,9 +36,29 @@ fn bem25d_solve<'py>(
     domains: Vec<DomainArg<'py>>,
     bc_ca: PyReadonlyArray2<'py, Complex64>,
     bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(usize, usize)>,
-    loads: Vec<(usize, usize)>,
-    outputs: Vec<(usize, f64)>,
+    truncated_ends: Vec<(i64, i64)>,
+    loads: Vec<(i64, i64)>,
+    outputs: Vec<(i64, f64)>,
+    frequencies: PyReadonlyArray1<'py, f64>,
+    wavenumbers: Vec<Vec<f64>>,
+    edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
+) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
+    super::guarded("bem25d_solve", || {
+        solve(py, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs, frequencies, wavenumbers, edge_wavenumbers)
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve<'py>(
+    py: Python<'py>,
+    nodes: PyReadonlyArray2<'py, f64>,
+    elements: PyReadonlyArray2<'py, i64>,
+    domains: Vec<DomainArg<'py>>,
+    bc_ca: PyReadonlyArray2<'py, Complex64>,
+    bc_cb: PyReadonlyArray2<'py, Complex64>,
+    truncated_ends: Vec<(i64, i64)>,
+    loads: Vec<(i64, i64)>,
+    outputs: Vec<(i64, f64)>,
     frequencies: PyReadonlyArray1<'py, f64>,
     wavenumbers: Vec<Vec<f64>>,
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
@@ -39,23 +70,51 @@ fn bem25d_solve<'py>(
     if nodes.ncols() != 2 || elements.ncols() != 3 || ca.dim() != (nodes.nrows(), 3) || cb.dim() != (nodes.nrows(), 3) {
         return Err(PyValueError::new_err("nodes (n, 2), elements (ne, 3), bc_ca/bc_cb (n, 3) expected"));
     }
-    let mut els = Vec::with_capacity(elements.nrows());
-    for r in elements.rows() {
-        if r.iter().any(|&v| v < 0) {
-            return Err(PyValueError::new_err(format!("elements row {r:?}: node indices must be >= 0")));
+    let (n_nodes, n_elements, n_domains) = (nodes.nrows(), elements.nrows(), domains.len());
+    let mut els = Vec::with_capacity(n_elements);
+    for (e, r) in elements.rows().into_iter().enumerate() {
+        let mut el = [0usize; 3];
+        for k in 0..3 {
+            el[k] = index(&format!("elements[{e}][{k}]"), r[k], n_nodes, "node")?;
         }
-        els.push([r[0] as usize, r[1] as usize, r[2] as usize]);
+        els.push(el);
     }
     let mut doms = Vec::new();
     for (i, (cp, cs, rho, eta, el, fl)) in domains.into_iter().enumerate() {
         if el.len() != fl.len() {
-            return Err(PyValueError::new_err(format!("domains[{i}]: elements and flipped must have the same length")));
+            return Err(PyValueError::new_err(format!(
+                "domains[{i}]: {} element indices but {} flipped flags: must have the same length",
+                el.len(),
+                fl.len()
+            )));
         }
+        let el = (el.iter().enumerate())
+            .map(|(k, &e)| index(&format!("domains[{i}] element {k}"), e, n_elements, "element"))
+            .collect::<PyResult<Vec<usize>>>()?;
         doms.push(DomainSpec {
             material: Material { cp, cs, rho, loss_factor: eta },
             elements: el.into_iter().zip(fl).collect(),
         });
     }
+    let truncated_ends = (truncated_ends.iter().enumerate())
+        .map(|(t, &(d, n))| {
+            Ok((
+                index(&format!("truncated_ends[{t}] = ({d}, {n}): domain"), d, n_domains, "sub-domain")?,
+                index(&format!("truncated_ends[{t}] = ({d}, {n}): node"), n, n_nodes, "node")?,
+            ))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let loads = (loads.iter().enumerate())
+        .map(|(l, &(n, c))| {
+            Ok((
+                index(&format!("loads[{l}] = ({n}, {c}): node"), n, n_nodes, "node")?,
+                index(&format!("loads[{l}] = ({n}, {c}): component"), c, 3, "component (0 x, 1 y, 2 z)")?,
+            ))
+        })
+        .collect::<PyResult<Vec<_>>>()?;
+    let outputs = (outputs.iter().enumerate())
+        .map(|(o, &(e, xi))| Ok((index(&format!("outputs[{o}] = ({e}, {xi}): element"), e, n_elements, "element")?, xi)))
+        .collect::<PyResult<Vec<_>>>()?;
     let bc = (0..nodes.nrows())
         .map(|n| [0, 1, 2].map(|c| Bc { ca: ca[(n, c)], cb: cb[(n, c)] }))
         .collect();
@@ -98,11 +157,22 @@ fn bem25d_solve<'py>(
     Ok((arrays, info))
 }
 
+/// The largest system of the LU benchmark: 2^13 unknowns (a 1.1 GB matrix).
+const LU_BENCHMARK_MAX_N: i64 = 1 << 13;
+
 /// Dense complex LU + solve of a random n x n system with faer (sequential),
 /// for the LU speed benchmark: returns the seconds of factor + solve.
 #[pyfunction]
-fn bem25d_lu_benchmark(py: Python<'_>, n: usize, repeats: usize) -> PyResult<f64> {
-    let t = py.detach(move || {
+fn bem25d_lu_benchmark(py: Python<'_>, n: i64, repeats: i64) -> PyResult<f64> {
+    if !(1..=LU_BENCHMARK_MAX_N).contains(&n) {
+        return Err(PyValueError::new_err(format!("n = {n}: must be an integer in [1, {LU_BENCHMARK_MAX_N}]")));
+    }
+    if !(1..=1000).contains(&repeats) {
+        return Err(PyValueError::new_err(format!("repeats = {repeats}: must be an integer in [1, 1000]")));
+    }
+    let (n, repeats) = (n as usize, repeats as usize);
+    crate::memory::bytes_of("LU benchmark matrix", &[n, n], 16)?;
+    let t = super::guarded("bem25d_lu_benchmark", || Ok(py.detach(move || {
         let mut best = f64::INFINITY;
         for rep in 0..repeats.max(1) {
             let mut seed: u64 = 12345 + rep as u64;
@@ -117,7 +187,7 @@ fn bem25d_lu_benchmark(py: Python<'_>, n: usize, repeats: usize) -> PyResult<f64
             best = best.min(t0.elapsed().as_secs_f64());
         }
         best
-    });
+    })))?;
     Ok(t)
 }
 

@@ -3,14 +3,14 @@
 
 use numpy::{Complex64, PyArray2, PyReadonlyArray1};
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
 
-use crate::error::RailvibError as CoreError;
+use crate::error::{PythonKind, RailvibError as CoreError};
 use crate::fe::DampingModel;
 use crate::track_fe::{FeTrack, InvertParams, TrackParams};
 
@@ -35,13 +35,34 @@ create_exception!(
 
 impl From<CoreError> for PyErr {
     fn from(err: CoreError) -> PyErr {
-        match &err {
-            CoreError::InvalidInput { .. } => PyValueError::new_err(err.to_string()),
-            CoreError::Singular(_) => SingularMatrixError::new_err(err.to_string()),
-            CoreError::NoConvergence(_) => ConvergenceError::new_err(err.to_string()),
-            CoreError::System(_) => PyRuntimeError::new_err(err.to_string()),
+        let msg = err.to_string();
+        match err.python_kind() {
+            PythonKind::ValueError => PyValueError::new_err(msg),
+            PythonKind::SingularMatrixError => SingularMatrixError::new_err(msg),
+            PythonKind::ConvergenceError => ConvergenceError::new_err(msg),
+            PythonKind::RuntimeError => PyRuntimeError::new_err(msg),
+            PythonKind::MemoryError => PyMemoryError::new_err(msg),
         }
     }
+}
+
+/// Run a binding's body so that a panic (a bug: every input is checked and
+/// every failure is an error) reaches Python as a `RuntimeError` naming the
+/// function, not as pyo3's `PanicException` (a `BaseException` that ordinary
+/// `except Exception` handlers miss).  pyo3 0.27 turns a panic that unwinds
+/// out of a binding into `PanicException`; `Python::detach` re-raises a panic
+/// of its closure after retaking the GIL, so it is caught here too.
+pub(crate) fn guarded<T>(function: &str, body: impl FnOnce() -> PyResult<T>) -> PyResult<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(body)).unwrap_or_else(|payload| {
+        let what = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "unknown panic".to_string());
+        Err(PyRuntimeError::new_err(format!(
+            "internal error in railvib._core.{function}: {what} (a bug: please report it with the inputs that caused it)"
+        )))
+    })
 }
 
 fn get_f64(d: &Bound<'_, PyDict>, key: &str) -> PyResult<f64> {
@@ -115,6 +136,20 @@ fn fe_track_receptance<'py>(
     damping: &str,
     reference_frequency: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+    guarded("fe_track_receptance", || {
+        receptance(py, params, frequencies, force_x, response_x, damping, reference_frequency)
+    })
+}
+
+fn receptance<'py>(
+    py: Python<'py>,
+    params: &Bound<'py, PyDict>,
+    frequencies: PyReadonlyArray1<'py, f64>,
+    force_x: f64,
+    response_x: PyReadonlyArray1<'py, f64>,
+    damping: &str,
+    reference_frequency: Option<f64>,
+) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
     let params = track_params(params)?;
     let model = damping_model(damping, reference_frequency)?;
     let omegas: Vec<f64> =
@@ -135,9 +170,11 @@ fn fe_track_receptance<'py>(
 /// Layout of the FE track: (rail node x, sleeper x), m.
 #[pyfunction]
 fn fe_track_layout(params: &Bound<'_, PyDict>) -> PyResult<(Vec<f64>, Vec<f64>)> {
-    let track = FeTrack::new(track_params(params)?)?;
-    let sleeper_x = track.sleeper_node.iter().map(|&n| track.node_x[n]).collect();
-    Ok((track.node_x.clone(), sleeper_x))
+    guarded("fe_track_layout", || {
+        let track = FeTrack::new(track_params(params)?)?;
+        let sleeper_x = track.sleeper_node.iter().map(|&n| track.node_x[n]).collect();
+        Ok((track.node_x.clone(), sleeper_x))
+    })
 }
 
 #[pymodule]
