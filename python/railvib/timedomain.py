@@ -69,6 +69,7 @@ from typing import Callable
 
 import numpy as np
 
+from railvib import _memory
 from railvib import _validate as v
 from railvib._progress import ProgressLine
 from railvib import spectra
@@ -78,7 +79,7 @@ from railvib.track import Track, _fe_params
 from railvib.vehicle import Train
 
 __all__ = [
-    "ContactTable", "JointClamp", "PassBy", "contact_table", "simulate",
+    "ContactTable", "JointClamp", "PassBy", "contact_table", "simulate", "estimate_simulation_memory",
     "force_psd", "third_octave_levels",
     "plot_time_histories", "plot_spectra", "plot_third_octave",
     "DEFAULT_DT", "DEFAULT_MARGIN",
@@ -398,6 +399,170 @@ def _progress_printer(enabled) -> Callable[[float, float, float], None] | None:
     return show
 
 
+@dataclass(frozen=True)
+class _RunLayout:
+    """The resolved size of a run: speed (m/s), dt (s), margin (m), rail
+    element length (m), duration (s), rail length (m), train front at t = 0
+    (m) and the number of time steps."""
+
+    speed: float
+    dt: float
+    margin: float
+    element_length: float
+    duration: float
+    length: float
+    front_position: float
+    n_steps: int
+
+
+def _run_layout(train: Train, track: Track, speed, dt, duration, track_length, margin,
+                element_length, front_position) -> _RunLayout:
+    """Check the size arguments of :func:`simulate` and resolve their defaults."""
+    if not isinstance(train, Train):
+        raise ValueError(f"train = {train!r}: must be a railvib.vehicle.Train")
+    if not isinstance(track, Track):
+        raise ValueError(f"track = {track!r}: must be a railvib.track.Track")
+    speed = v.non_negative("speed", speed)
+    dt = DEFAULT_DT if dt is None else v.positive("dt", dt)
+    margin = v.non_negative("margin", margin)
+    spacing = track.sleeper_spacing
+    element_length = 0.5 * spacing if element_length is None else v.positive("element_length", element_length)
+
+    offsets = train.axle_offsets
+    span = train.axle_span
+    front_gap = -offsets.max()           # train front to the leading axle
+    if duration is not None:
+        duration = v.positive("duration", duration)
+    if track_length is not None:
+        track_length = v.positive("track_length", track_length)
+        if track_length < span + 2.0 * margin:
+            raise ValueError(
+                f"track_length = {track_length!r}: the train (axle span {span:.2f} m) plus the margin "
+                f"of {margin} m at each end needs at least {span + 2 * margin:.2f} m")
+    if duration is None:
+        if speed == 0.0:
+            duration = 1.0
+        elif track_length is not None:
+            duration = (track_length - 2.0 * margin - span) / speed
+            if duration <= 0.0:
+                raise ValueError(f"track_length = {track_length!r}: too short for the train to move")
+        else:
+            duration = 40.0 / speed
+    if track_length is None:
+        track_length = span + 2.0 * margin + speed * duration
+    n_spacings = math.ceil(track_length / spacing - 1e-9)
+    length = n_spacings * spacing
+    if front_position is None:
+        front_position = margin + span + front_gap
+    front_position = v.finite("front_position", front_position)
+    first0 = front_position - front_gap
+    last0 = first0 - span
+    if last0 < 0.0 or first0 > length:
+        raise ValueError(
+            f"front_position = {front_position!r}: wheel not on the rail at the start (axles from "
+            f"{last0:.3f} to {first0:.3f} m, rail from 0 to {length:.3f} m)")
+    if first0 + speed * duration > length - margin + 1e-9:
+        raise ValueError(
+            f"duration = {duration!r}: the leading wheel would come within {margin} m of the rail end "
+            f"(x = {first0 + speed * duration:.2f} m on a {length:.2f} m rail); lengthen track_length")
+    n_steps = int(round(duration / dt))
+    if n_steps < 1:
+        raise ValueError(f"duration = {duration!r}: shorter than one time step dt = {dt!r}")
+
+    return _RunLayout(speed, dt, margin, element_length, duration, length, front_position, n_steps)
+
+
+def _check_threads(threads) -> int:
+    """``threads`` of :func:`simulate` as the core's option (0: automatic)."""
+    if threads is None:
+        return 0
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads not in (1, 2):
+        raise ValueError(f"threads = {threads!r}: must be 1, 2 or None (automatic: 2 on a machine "
+                         "with two or more cores)")
+    return int(threads)
+
+
+def _vehicle_dofs(train: Train) -> int:
+    """Degrees of freedom of the vertical train model: per car the body and two
+    bogies (bounce, pitch) and its wheelsets (bounce plus one per wheel mode)."""
+    return sum(6 + 4 * (1 + len(car.wheelset.modes)) for car in train.cars)
+
+
+def _simulation_memory(train: Train, track: Track, run: _RunLayout, output_every: int,
+                       n_rail_outputs: int, joint: bool) -> dict:
+    """The large buffers of a run, bytes: ``records`` (the recorded histories)
+    and ``track`` (the FE track and its time-stepping matrices), with the
+    counts they come from."""
+    n_elements = round(run.length / run.element_length)
+    n_nodes = n_elements + 1
+    n_sleepers = round(run.length / track.sleeper_spacing) + 1
+    n_dofs = 2 * n_nodes + (0 if track.pad.rigid else n_sleepers)
+    if joint:
+        n_dofs += 2 + 2 * (2 * max(1, round(0.5 * JointClamp().length / run.element_length)) + 1)
+    if track.invert is not None:
+        n_dofs += 2 * n_nodes
+    n_w = train.n_wheelsets
+    n_channels = (2 * n_w + 2 * len(train.cars) + n_sleepers + 2 * n_rail_outputs
+                  + 2 * _vehicle_dofs(train))
+    n_records = run.n_steps // output_every + 1
+    records = n_records * (8.0 * n_channels + 8.0 + 4.0)
+    inverse_block = 8.0 * n_dofs * min(2 * n_nodes, _memory.INVERSE_BLOCK)
+    fe = n_dofs * float(_memory.FE_BYTES_PER_DOF) + inverse_block
+    return {"records": records, "track": fe, "n_records": n_records, "n_channels": n_channels,
+            "n_dofs": n_dofs}
+
+
+def estimate_simulation_memory(train: Train, track: Track, speed: float, *, dt: float | None = None,
+                               duration: float | None = None, track_length: float | None = None,
+                               element_length: float | None = None, margin: float = DEFAULT_MARGIN,
+                               front_position: float | None = None, output_every: int = 1,
+                               rail_output_x=None, joint: RailJoint | None = None) -> int:
+    """Bytes the large buffers of ``simulate(train, track, speed, ...)`` need.
+
+    The same arguments (and defaults) as :func:`simulate`; the sum of the
+    recorded histories (channels x records x 8 bytes: the contact forces and
+    penetrations, one sleeper force per sleeper, the rail outputs and the
+    vehicle dofs) and the FE track with its time-stepping matrices (about
+    10 kB per track dof plus a dense block of 256 inverse columns).  An
+    estimate of the peak, accurate to tens of percent; :func:`simulate`
+    refuses a run whose estimate exceeds 80 % of the memory available.
+    """
+    run = _run_layout(train, track, speed, dt, duration, track_length, margin, element_length,
+                      front_position)
+    n_out = 1 if rail_output_x is None else v.array("rail_output_x", rail_output_x).size
+    parts = _simulation_memory(train, track, run, v.positive_int("output_every", output_every), n_out,
+                               joint is not None)
+    return int(parts["records"] + parts["track"])
+
+
+def _check_simulation_memory(train: Train, track: Track, run: _RunLayout, output_every: int,
+                             n_rail_outputs: int, joint: bool, duration_given: bool,
+                             track_length_given: bool) -> None:
+    """Refuse (ValueError) a run whose buffers cannot fit in the available memory,
+    naming the argument that makes them large."""
+    parts = _simulation_memory(train, track, run, output_every, n_rail_outputs, joint)
+    needed = parts["records"] + parts["track"]
+    detail = (f"records: {parts['n_channels']} channels x {parts['n_records']} records x 8 bytes = "
+              f"{_memory.format_bytes(parts['records'])}; FE track: {parts['n_dofs']} dofs, "
+              f"{_memory.format_bytes(parts['track'])}")
+    if track.sleeper_spacing < 0.2 or run.element_length < 0.05:
+        # an unusually fine track (sleepers, hence sleeper-force channels, or elements)
+        name, value = (("track.sleeper_spacing", track.sleeper_spacing) if track.sleeper_spacing < 0.2
+                       else ("element_length", run.element_length))
+        advice = (f"use a realistic sleeper spacing and rail elements of a few decimetres "
+                  f"(element_length = {run.element_length:.4g} m on a {run.length:.6g} m rail)")
+    elif parts["records"] >= parts["track"]:
+        name, value = ("duration", run.duration) if duration_given or run.speed == 0.0 else \
+            ("track_length", run.length)
+        advice = (f"shorten the run (duration {run.duration:.6g} s at dt = {run.dt:.3g} s is "
+                  f"{run.n_steps} steps), record less often (output_every = {output_every}) or "
+                  "split it into shorter runs")
+    else:
+        name, value = ("track_length", run.length) if track_length_given else ("duration", run.duration)
+        advice = f"shorten the track ({run.length:.6g} m; set track_length, or a shorter duration)"
+    _memory.check_fits(name, value, needed, detail, advice)
+
+
 def simulate(train: Train, track: Track, speed: float, roughness=None, joint: RailJoint | None = None,
              dt: float | None = None, duration: float | None = None,
              track_length: float | None = None, seed=None, progress=True, *,
@@ -494,61 +659,27 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
     Returns
     -------
     PassBy
+
+    Raises
+    ------
+    ValueError
+        Bad input, and before any work a run whose buffers
+        (:func:`estimate_simulation_memory`) exceed 80 % of the memory
+        available, naming the argument that makes them large.
     """
     from railvib import __version__, _core
 
-    if not isinstance(train, Train):
-        raise ValueError(f"train = {train!r}: must be a railvib.vehicle.Train")
-    if not isinstance(track, Track):
-        raise ValueError(f"track = {track!r}: must be a railvib.track.Track")
-    speed = v.non_negative("speed", speed)
-    dt = DEFAULT_DT if dt is None else v.positive("dt", dt)
-    margin = v.non_negative("margin", margin)
+    run = _run_layout(train, track, speed, dt, duration, track_length, margin, element_length,
+                      front_position)
     output_every = v.positive_int("output_every", output_every)
     contact_damping_ratio = v.non_negative("contact_damping_ratio", contact_damping_ratio)
+    threads = _check_threads(threads)
+    n_rail_outputs = 1 if rail_output_x is None else v.array("rail_output_x", rail_output_x).size
+    _check_simulation_memory(train, track, run, output_every, n_rail_outputs, joint is not None,
+                             duration is not None, track_length is not None)
+    speed, dt, margin, element_length = run.speed, run.dt, run.margin, run.element_length
+    duration, length, front_position, n_steps = run.duration, run.length, run.front_position, run.n_steps
     spacing = track.sleeper_spacing
-    element_length = 0.5 * spacing if element_length is None else v.positive("element_length", element_length)
-
-    offsets = train.axle_offsets
-    span = train.axle_span
-    front_gap = -offsets.max()           # train front to the leading axle
-    if duration is not None:
-        duration = v.positive("duration", duration)
-    if track_length is not None:
-        track_length = v.positive("track_length", track_length)
-        if track_length < span + 2.0 * margin:
-            raise ValueError(
-                f"track_length = {track_length!r}: the train (axle span {span:.2f} m) plus the margin "
-                f"of {margin} m at each end needs at least {span + 2 * margin:.2f} m")
-    if duration is None:
-        if speed == 0.0:
-            duration = 1.0
-        elif track_length is not None:
-            duration = (track_length - 2.0 * margin - span) / speed
-            if duration <= 0.0:
-                raise ValueError(f"track_length = {track_length!r}: too short for the train to move")
-        else:
-            duration = 40.0 / speed
-    if track_length is None:
-        track_length = span + 2.0 * margin + speed * duration
-    n_spacings = math.ceil(track_length / spacing - 1e-9)
-    length = n_spacings * spacing
-    if front_position is None:
-        front_position = margin + span + front_gap
-    front_position = v.finite("front_position", front_position)
-    first0 = front_position - front_gap
-    last0 = first0 - span
-    if last0 < 0.0 or first0 > length:
-        raise ValueError(
-            f"front_position = {front_position!r}: wheel not on the rail at the start (axles from "
-            f"{last0:.3f} to {first0:.3f} m, rail from 0 to {length:.3f} m)")
-    if first0 + speed * duration > length - margin + 1e-9:
-        raise ValueError(
-            f"duration = {duration!r}: the leading wheel would come within {margin} m of the rail end "
-            f"(x = {first0 + speed * duration:.2f} m on a {length:.2f} m rail); lengthen track_length")
-    n_steps = int(round(duration / dt))
-    if n_steps < 1:
-        raise ValueError(f"duration = {duration!r}: shorter than one time step dt = {dt!r}")
 
     rails = track.rails
     n_w = train.n_wheelsets
@@ -649,7 +780,7 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
         "max_frequency": v.positive("max_frequency", max_frequency),
         "min_steps_per_period": v.positive("min_steps_per_period", min_steps_per_period),
         "constant_loads": float(bool(constant_loads)),
-        "threads": float(0 if threads is None else v.positive_int("threads", threads)),
+        "threads": float(threads),
     }
     params = _fe_params(track, element_length, length)
     sim = _core.TimeDomainSimulation(params, _per_rail_cars(train, rails), table._core(),

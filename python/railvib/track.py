@@ -612,6 +612,27 @@ def _fe_params(track: Track, element_length: float, length: float) -> dict:
     return params
 
 
+def _check_fe_memory(track: Track, params: dict, n_outputs: int) -> None:
+    """Refuse (ValueError naming ``length`` or ``element_length``) an FE track
+    whose matrices cannot fit in the available memory: about 10 kB per dof for
+    the model and as much per worker thread (one per core) for its sparse
+    factorisation."""
+    import os
+
+    from railvib import _memory
+
+    n_nodes = round(params["length"] / params["element_length"]) + 1
+    n_sleepers = round(params["length"] / track.sleeper_spacing) + 1
+    n_dofs = (2 if track.invert is None else 4) * n_nodes + (0 if track.pad.rigid else n_sleepers)
+    needed = n_dofs * _memory.FE_BYTES_PER_DOF * (1 + (os.cpu_count() or 1)) + 16.0 * n_outputs
+    name, value = (("element_length", params["element_length"]) if params["element_length"] < 0.05
+                   else ("length", params["length"]))
+    _memory.check_fits(name, value, needed,
+                       f"FE track of {n_dofs} dofs ({params['length']:.6g} m rail, "
+                       f"{params['element_length']:.4g} m elements)",
+                       "use a shorter rail (length) or longer elements (element_length)")
+
+
 def fe_receptance(
     track: Track,
     f,
@@ -665,6 +686,7 @@ def fe_receptance(
     v.one_of("position", position, ("midspan", "sleeper"))
     v.one_of("damping", damping, ("hysteretic", "viscous"))
     params = _fe_params(track, element_length, length)
+    _check_fe_memory(track, params, f.size * max(1, np.size(response_distance)))
     _, sleeper_x = _core.fe_track_layout(params)
     sleeper_x = np.asarray(sleeper_x)
     middle = sleeper_x[np.argmin(np.abs(sleeper_x - 0.5 * params["length"]))]

@@ -1,0 +1,66 @@
+"""Memory the large computations need, checked before the Rust core allocates it.
+
+An input whose buffers cannot fit (a very long run recorded every step, a
+very fine FE mesh) is refused up front with a ValueError naming the argument,
+the estimate and the memory available, instead of ending in an allocation
+failure (an abort, a MemoryError, or the operating system's out-of-memory
+killer) after minutes of work.
+"""
+
+from __future__ import annotations
+
+import os
+
+#: Bytes of the FE track model and its time-stepping matrices per degree of
+#: freedom, beyond the dense inverse block (banded effective, mass and
+#: damping matrices and the twisted factorisation, the sparse Cholesky
+#: factor, triplets, node tables, the stored inverse columns): the peak
+#: resident memory of a time-domain set-up measured 8.0 kB per dof on a
+#: 1 km and 10.0 kB on a 3 km track (the inverse block included), with headroom.
+FE_BYTES_PER_DOF = 10240
+#: Columns of the inverse effective track matrix the Rust core solves at a
+#: time (rust/src/timedomain.rs INVERSE_BLOCK): an n_dofs x 256 dense block.
+INVERSE_BLOCK = 256
+#: Share of the available memory a computation may plan to use.
+USABLE_FRACTION = 0.8
+
+
+def available_memory() -> int | None:
+    """Memory the system can give this process now, bytes (``MemAvailable`` of
+    /proc/meminfo, else free pages from ``os.sysconf``); ``None`` if unknown."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes as a short human-readable size (decimal units)."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{int(n)} B"
+
+
+def check_fits(name: str, value, needed: float, what: str, advice: str,
+               available: int | None = None) -> None:
+    """Raise ValueError if ``needed`` bytes exceed the usable available memory.
+
+    ``name = value`` is the argument that drives the size, ``what`` says what
+    the bytes are for and ``advice`` what to change.  Nothing is checked when
+    the available memory is unknown.
+    """
+    avail = available_memory() if available is None else available
+    if avail is None or needed <= USABLE_FRACTION * avail:
+        return
+    raise ValueError(
+        f"{name} = {value!r}: needs about {format_bytes(needed)} of memory ({what}), more than the "
+        f"{format_bytes(USABLE_FRACTION * avail)} usable ({USABLE_FRACTION:.0%} of the "
+        f"{format_bytes(avail)} available); {advice}")
