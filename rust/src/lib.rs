@@ -16,6 +16,7 @@ pub mod track_fe;
 pub mod twisted;
 pub mod vehicle;
 #[cfg(feature = "bem")] pub mod bem;
+pub mod fe25d;
 
 #[cfg(feature = "python")]
 pub mod py;
