@@ -55,3 +55,29 @@ def bem25d_solve(
     edge_wavenumbers: npt.NDArray[np.complex128] | None = None,
 ) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 def bem25d_lu_benchmark(n: int, repeats: int) -> float: ...
+
+class Fe25dModel:
+    """An assembled 2.5D finite-element section; see railvib.ground.febe25d."""
+
+    def __init__(
+        self,
+        nodes: npt.NDArray[np.float64],
+        elements: list[list[int]],
+        element_materials: list[int],
+        materials: list[tuple[float, float, float, float]],
+        beams: list[tuple[int, float, float, float, float, float]],
+        springs: list[tuple[int, int, float, float, float, float]],
+        masses: list[tuple[int, float]],
+        fixed: list[tuple[int, int]],
+    ) -> None: ...
+    @property
+    def n_dof(self) -> int: ...
+    def solve(
+        self,
+        frequencies: npt.NDArray[np.float64],
+        wavenumbers: list[list[float]],
+        loads: list[tuple[int, int]],
+        outputs: list[tuple[int, int]],
+    ) -> tuple[list[npt.NDArray[np.complex128]], dict[str, float]]: ...
+    def omega_squared(self, wavenumbers: list[float]) -> list[npt.NDArray[np.complex128]]: ...
+    def wavenumbers(self, frequencies: list[float]) -> list[npt.NDArray[np.complex128]]: ...

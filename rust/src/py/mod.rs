@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
+mod fe25d;
 
 use crate::error::RailvibError as CoreError;
 use crate::fe::DampingModel;
@@ -156,5 +157,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fe_track_layout, m)?)?;
     m.add_class::<timedomain::TimeDomainSimulation>()?;
     #[cfg(feature = "bem")] bem::register(m)?;
+    fe25d::register(m)?;
     Ok(())
 }
