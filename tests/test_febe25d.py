@@ -70,6 +70,7 @@ def _mobility_grid(f, kb, eta):
     return np.concatenate([fine, tail])
 
 
+@pytest.mark.slow
 def test_plate_strip_point_mobility_matches_thin_plate_theory():
     """2.5D solid FE (forced response, inverse transform at x = 0) vs thesis eq. B.10.
 
