@@ -19,28 +19,7 @@ import pytest
 
 from railvib import cli, scenario as sc
 
-SMALL = """
-name = "small"
-[train]
-preset = "test_3car"
-speed = 13.9
-[track]
-preset = "convurt"
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 63.0
-dt = 2e-4
-track_length = 80.0
-criteria = ["iso2631_1989", "fta", "din4150", "vdv", "iso2631_wm"]
-"""
+from small_scenario import SMALL  # noqa: E402 (tests/ is on the path)
 
 
 def edit(*pairs: tuple[str, str], add: str = "") -> str:

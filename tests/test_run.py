@@ -7,30 +7,7 @@ import pytest
 
 from railvib import cli, run, scenario
 
-# A small case: the 3-car train on 60 m of track over the soft half-space, two
-# receivers, 4-63 Hz: the whole chain in a few seconds.
-SMALL = """
-name = "small"
-[train]
-preset = "test_3car"
-speed = 13.9
-[track]
-preset = "convurt"
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 63.0
-dt = 2e-4
-track_length = 80.0
-criteria = ["iso2631_1989", "fta", "din4150", "vdv", "iso2631_wm"]
-"""
+from small_scenario import SMALL  # noqa: E402 (tests/ is on the path)
 
 
 @pytest.fixture(scope="module")
