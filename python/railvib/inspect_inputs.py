@@ -136,18 +136,9 @@ def _derived(built) -> tuple[list[str], list[str]]:
     dt = timedomain.DEFAULT_DT if a.dt is None else a.dt
     margin = timedomain.DEFAULT_MARGIN
     span = train.axle_span
-    duration = a.duration
-    if duration is None:
-        if speed == 0.0:
-            duration = 1.0
-        elif a.track_length is not None:
-            duration = (a.track_length - 2.0 * margin - span) / speed
-        else:
-            duration = 40.0 / speed
-    track_length = a.track_length if a.track_length is not None else span + 2.0 * margin + speed * duration
-    n_spacings = math.ceil(track_length / track.sleeper_spacing - 1e-9)
-    rail_length = n_spacings * track.sleeper_spacing
-    n_steps = int(round(duration / dt))
+    size = timedomain._pass_by_size(speed, span, track.sleeper_spacing, dt, a.duration, a.track_length,
+                                    margin)
+    n_spacings, rail_length, n_steps = size.n_spacings, size.rail_length, size.n_steps
     simulated = n_steps * dt
     t_v = hybrid.passage_time(train.length, speed) if speed > 0 else None
     record = max(simulated, a.record_duration or 0.0)

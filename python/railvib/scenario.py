@@ -1233,26 +1233,6 @@ class RunSize:
         return 1.0 / (self.n_fft * self.dt)
 
 
-def _simulated_length_and_duration(s: Scenario, train, spacing: float) -> tuple[float, float]:
-    """(rail length m, simulated time s): the defaults of railvib.timedomain.simulate
-    (margin DEFAULT_MARGIN at each rail end), the length in whole sleeper spacings."""
-    from railvib.timedomain import DEFAULT_MARGIN
-
-    a, speed = s.analysis, s.train.speed
-    span = train.axle_span
-    duration, length = a.duration, a.track_length
-    if duration is None:
-        if speed == 0.0:
-            duration = 1.0
-        elif length is not None:
-            duration = (length - 2.0 * DEFAULT_MARGIN - span) / speed
-        else:
-            duration = 40.0 / speed
-    if length is None:
-        length = span + 2.0 * DEFAULT_MARGIN + speed * duration
-    return math.ceil(length / spacing - 1e-9) * spacing, duration
-
-
 def _z_rows(track, dt: float, element_length: float) -> int:
     """Stored rows per column of the inverse effective track matrix (its decay length)."""
     rail = track.rail
@@ -1289,13 +1269,14 @@ def _run_size(s: Scenario, train, track) -> RunSize:
     """The :class:`RunSize` of a validated scenario with its built train and track."""
     from railvib import spectra
     from railvib.hybrid import GROUND_EXACT_MAX_FREQUENCIES, GROUND_MAX_FREQUENCY_STEP
-    from railvib.timedomain import DEFAULT_DT
+    from railvib.timedomain import DEFAULT_DT, _pass_by_size
 
     a = s.analysis
     dt = DEFAULT_DT if a.dt is None else a.dt
     spacing = track.sleeper_spacing
-    length, duration = _simulated_length_and_duration(s, train, spacing)
-    n_steps = max(int(round(duration / dt)), 1)
+    pass_by = _pass_by_size(s.train.speed, train.axle_span, spacing, dt, a.duration, a.track_length)
+    length, duration = pass_by.rail_length, pass_by.duration
+    n_steps = max(pass_by.n_steps, 1)
     n_sleepers = int(round(length / spacing)) + 1
     element = 0.5 * spacing
     n_nodes = int(round(length / element)) + 1

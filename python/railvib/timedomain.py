@@ -415,6 +415,46 @@ class _RunLayout:
     n_steps: int
 
 
+@dataclass(frozen=True)
+class _PassBySize:
+    """The default size of a pass-by (:func:`pass_by_size`): simulated time
+    ``duration`` (s), the asked ``track_length`` (m), the rail of
+    ``n_spacings`` whole sleeper spacings, ``rail_length`` (m), and the
+    ``n_steps`` time steps (``round(duration / dt)``, may be 0)."""
+
+    duration: float
+    track_length: float
+    n_spacings: int
+    rail_length: float
+    n_steps: int
+
+
+def _pass_by_size(speed: float, axle_span: float, sleeper_spacing: float, dt: float,
+                  duration: float | None = None, track_length: float | None = None,
+                  margin: float = DEFAULT_MARGIN) -> _PassBySize:
+    """The defaults of :func:`simulate` for the size of a run, without checks.
+
+    ``duration`` (s) by default: 1 s for a standing train, else the time the
+    train (``axle_span``, m) takes at ``speed`` (m/s) to run the given
+    ``track_length`` less a ``margin`` (m) at each end, else 40 m of travel;
+    ``track_length`` by default the axle span, the margins and the distance
+    travelled; the rail that many whole ``sleeper_spacing`` (m).  The
+    arguments are taken as valid (:func:`_run_layout` checks them first).
+    """
+    if duration is None:
+        if speed == 0.0:
+            duration = 1.0
+        elif track_length is not None:
+            duration = (track_length - 2.0 * margin - axle_span) / speed
+        else:
+            duration = 40.0 / speed
+    if track_length is None:
+        track_length = axle_span + 2.0 * margin + speed * duration
+    n_spacings = math.ceil(track_length / sleeper_spacing - 1e-9)
+    return _PassBySize(duration, track_length, n_spacings, n_spacings * sleeper_spacing,
+                      int(round(duration / dt)))
+
+
 def _run_layout(train: Train, track: Track, speed, dt, duration, track_length, margin,
                 element_length, front_position) -> _RunLayout:
     """Check the size arguments of :func:`simulate` and resolve their defaults."""
@@ -431,6 +471,7 @@ def _run_layout(train: Train, track: Track, speed, dt, duration, track_length, m
     offsets = train.axle_offsets
     span = train.axle_span
     front_gap = -offsets.max()           # train front to the leading axle
+    duration_given = duration is not None
     if duration is not None:
         duration = v.positive("duration", duration)
     if track_length is not None:
@@ -439,19 +480,10 @@ def _run_layout(train: Train, track: Track, speed, dt, duration, track_length, m
             raise ValueError(
                 f"track_length = {track_length!r}: the train (axle span {span:.2f} m) plus the margin "
                 f"of {margin} m at each end needs at least {span + 2 * margin:.2f} m")
-    if duration is None:
-        if speed == 0.0:
-            duration = 1.0
-        elif track_length is not None:
-            duration = (track_length - 2.0 * margin - span) / speed
-            if duration <= 0.0:
-                raise ValueError(f"track_length = {track_length!r}: too short for the train to move")
-        else:
-            duration = 40.0 / speed
-    if track_length is None:
-        track_length = span + 2.0 * margin + speed * duration
-    n_spacings = math.ceil(track_length / spacing - 1e-9)
-    length = n_spacings * spacing
+    size = _pass_by_size(speed, span, spacing, dt, duration, track_length, margin)
+    if not duration_given and size.duration <= 0.0:
+        raise ValueError(f"track_length = {track_length!r}: too short for the train to move")
+    duration, length, n_steps = size.duration, size.rail_length, size.n_steps
     if front_position is None:
         front_position = margin + span + front_gap
     front_position = v.finite("front_position", front_position)
@@ -465,7 +497,6 @@ def _run_layout(train: Train, track: Track, speed, dt, duration, track_length, m
         raise ValueError(
             f"duration = {duration!r}: the leading wheel would come within {margin} m of the rail end "
             f"(x = {first0 + speed * duration:.2f} m on a {length:.2f} m rail); lengthen track_length")
-    n_steps = int(round(duration / dt))
     if n_steps < 1:
         raise ValueError(f"duration = {duration!r}: shorter than one time step dt = {dt!r}")
 
