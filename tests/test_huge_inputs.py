@@ -110,6 +110,23 @@ def test_rust_fe_track_beyond_any_memory_is_a_memory_error():
         _core.fe_track_layout(params)
 
 
+def test_available_memory_honours_a_cgroup_limit(monkeypatch):
+    # In a container the cgroup v2 limit, not the host's MemAvailable, bounds a run:
+    # 2 GB limit, 0.5 GB used, a host with 64 GB free -> 1.5 GB, for the simulation's
+    # check (available_memory) and the scenario's (with its source).
+    import io
+
+    files = {"/proc/meminfo": "MemTotal: 99 kB\nMemAvailable: 67108864 kB\n",
+             "/sys/fs/cgroup/memory.max": "2000000000\n", "/sys/fs/cgroup/memory.current": "500000000\n"}
+    monkeypatch.setattr(_memory, "open", lambda path, *a, **k: io.StringIO(files[path]), raising=False)
+    assert _memory.available_memory_and_source() == (1_500_000_000, "the cgroup memory limit")
+    assert _memory.available_memory() == 1_500_000_000
+    from railvib import scenario as sc
+    assert sc.available_memory() == (1_500_000_000, "the cgroup memory limit")
+    files["/sys/fs/cgroup/memory.max"] = "max\n"  # no limit: the host's MemAvailable
+    assert _memory.available_memory_and_source() == (64 * 2**30, "MemAvailable in /proc/meminfo")
+
+
 def test_available_memory_is_read():
     avail = _memory.available_memory()
     assert avail is None or avail > 0

@@ -25,20 +25,45 @@ INVERSE_BLOCK = 256
 USABLE_FRACTION = 0.8
 
 
-def available_memory() -> int | None:
-    """Memory the system can give this process now, bytes (``MemAvailable`` of
-    /proc/meminfo, else free pages from ``os.sysconf``); ``None`` if unknown."""
+def available_memory_and_source() -> tuple[int | None, str]:
+    """Memory this process can still allocate, bytes, and where the number comes from.
+
+    Linux: ``MemAvailable`` of /proc/meminfo, lowered to what the cgroup v2
+    memory limit leaves (containers) when one is set; elsewhere the free
+    physical pages (``os.sysconf``); ``(None, "unknown")`` when the system
+    does not tell.
+    """
+    found, source = None, "unknown"
     try:
         with open("/proc/meminfo", encoding="ascii") as fh:
             for line in fh:
                 if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
+                    found, source = int(line.split()[1]) * 1024, "MemAvailable in /proc/meminfo"
+                    break
     except (OSError, ValueError, IndexError):
         pass
+    if found is None:
+        try:
+            found = int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+            source = "free physical memory (sysconf)"
+        except (AttributeError, ValueError, OSError):
+            pass
     try:
-        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (AttributeError, ValueError, OSError):
-        return None
+        with open("/sys/fs/cgroup/memory.max", encoding="ascii") as fh:
+            limit = fh.read().strip()
+        with open("/sys/fs/cgroup/memory.current", encoding="ascii") as fh:
+            used = fh.read().strip()
+        if limit != "max" and (found is None or int(limit) - int(used) < found):
+            found, source = int(limit) - int(used), "the cgroup memory limit"
+    except (OSError, ValueError):
+        pass
+    return found, source
+
+
+def available_memory() -> int | None:
+    """Memory this process can still allocate, bytes, ``None`` if unknown
+    (:func:`available_memory_and_source` without the source)."""
+    return available_memory_and_source()[0]
 
 
 def format_bytes(n: float) -> str:

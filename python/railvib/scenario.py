@@ -1434,37 +1434,12 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
 
 
 def available_memory() -> tuple[float | None, str]:
-    """Memory a run can still allocate, bytes, and where the number comes from.
+    """Memory a run can still allocate, bytes, and where the number comes from
+    (:func:`railvib._memory.available_memory_and_source`: ``MemAvailable``, lowered
+    to the cgroup limit in a container; ``(None, ...)`` when the system does not tell)."""
+    from railvib import _memory
 
-    Linux: ``MemAvailable`` of /proc/meminfo, lowered to the cgroup limit
-    (containers) when one is set; elsewhere the free physical pages (sysconf);
-    ``(None, ...)`` when the system does not tell.
-    """
-    import os
-
-    found, source = None, "unknown"
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    found, source = float(line.split()[1]) * 1024.0, "MemAvailable in /proc/meminfo"
-                    break
-    except (OSError, ValueError, IndexError):
-        pass
-    if found is None:
-        try:
-            found = float(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-            source = "free physical memory (sysconf)"
-        except (AttributeError, ValueError, OSError):
-            pass
-    try:
-        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
-        used = Path("/sys/fs/cgroup/memory.current").read_text().strip()
-        if limit != "max" and (found is None or float(limit) - float(used) < found):
-            found, source = float(limit) - float(used), "the cgroup memory limit"
-    except (OSError, ValueError):
-        pass
-    return found, source
+    return _memory.available_memory_and_source()
 
 
 def _check_memory(s: Scenario, size: RunSize, err: _Collector) -> None:
