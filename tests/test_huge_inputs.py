@@ -82,6 +82,27 @@ def test_estimate_matches_the_buffers_of_a_small_run():
     assert est10 > est
 
 
+@pytest.mark.parametrize("variant", ["plain", "wheel_modes", "bump_stop"])
+def test_estimated_channels_are_those_recorded(variant):
+    # One channel count for simulate's check and the scenario's estimate: exactly the
+    # recorded rows, with wheel modes (four rows per mode and car) and bump stops (two
+    # per car that has one, none otherwise).
+    car = V.convurt_car("motor")
+    if variant == "wheel_modes":
+        modes = (V.WheelMode(300.0, 100.0, 0.02, 1.0), V.WheelMode(400.0, 80.0, 0.02, 1.0))
+        car = dataclasses.replace(car, wheelset=dataclasses.replace(car.wheelset, modes=modes))
+    elif variant == "bump_stop":
+        car = dataclasses.replace(car, bump_stop=V.BumpStop(0.01, 1e7))
+    train = V.Train((car, V.convurt_car("motor")))
+    p = td.simulate(train, TRACK, 13.9, duration=0.01, progress=False, threads=1)
+    arrays = (p.contact_force, p.penetration, p.sleeper_force, p.rail_displacement, p.rail_velocity,
+              p.vehicle_acceleration, p.vehicle_displacement, p.bump_stop_force)
+    run = td._run_layout(train, TRACK, 13.9, None, 0.01, None, td.DEFAULT_MARGIN, None, None)
+    parts = td._simulation_memory(train, TRACK, run, 1, 1, False)
+    assert parts["n_channels"] == sum(a.shape[0] for a in arrays)
+    assert parts["records"] == sum(a.nbytes for a in arrays) + p.time.nbytes + p.newton_iterations.nbytes
+
+
 def test_fe_receptance_of_a_huge_track_names_length(eight_gb):
     _quick_value_error(lambda: tk.fe_receptance(TRACK, [10.0], length=1.016e6),
                        "length = 1016000.0", "FE track", "GB")

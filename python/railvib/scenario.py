@@ -1173,25 +1173,13 @@ def _outputs(raw, err: _Collector) -> OutputSpec | None:
 # Run size and memory, from the inputs alone (checked before any work)
 # ---------------------------------------------------------------------------
 
-#: Bytes per stored value: float64, complex128, and the uint32 Newton count.
-_F8, _C16, _U4 = 8, 16, 4
+#: Bytes per stored value: float64 and complex128.
+_F8, _C16 = 8, 16
 #: Peak bytes per (frequency, receiver, sleeper) of the ground mobilities: the
 #: complex Y and the receptance it is made from, or, when the ground is interpolated
 #: from a coarser grid, the log-magnitude and phase columns and their complex
 #: exponential (railvib.hybrid.ground_mobilities; measured about 60 B on soft_regular).
 _GROUND_BYTES_EXACT, _GROUND_BYTES_INTERPOLATED = 2 * _C16, 4 * _C16
-#: Decay of a column of the inverse effective track matrix kept by the time-domain
-#: engine: |Z| falls to 1e-17 of its peak, exp(-39) ...
-_Z_DECAY_LENGTHS = 39.0
-#: ... in decay lengths (EI dt^2 / m)^(1/4) of the rail on the Newmark mass
-#: "foundation" 4 m / dt^2 (beta = 1/4).  The set-up of the FE track (the stored
-#: columns and the work of computing them) takes about this many float64 values
-#: per track dof and stored row, measured on 70 m of the CONVURT track: 129 MB at
-#: 0.1 m sleeper spacing (2802 dofs, 922 rows), 1384 MB at 0.03 m (9338, 3067).
-_Z_VALUES_PER_ROW = 6.2
-#: Float64 values per track dof of the banded and sparse matrices, a generous
-#: allowance (small next to the stored columns in every measured case).
-_FE_VALUES_PER_DOF = 120
 #: Peak bytes per sample of the synthesis of a roughness profile (positions, values,
 #: harmonics and the inverse FFT; measured: 184 B on 10 km of the ORE spectrum).
 _PROFILE_BYTES_PER_SAMPLE = 23 * _F8
@@ -1216,8 +1204,9 @@ class RunSize:
     n_steps: int                 #: time steps
     n_sleepers: int              #: simulated sleepers
     n_track_dofs: int            #: FE dofs of the track
-    z_rows: int                  #: stored rows per column of the inverse track matrix
-    n_channels: int              #: float64 channels recorded per time step
+    n_channels: int              #: float64 channels recorded per time step (the time included)
+    records_bytes: float         #: the recorded histories (railvib.timedomain estimate), bytes
+    fe_track_bytes: float        #: the FE track and its time-stepping matrices (the same), bytes
     profile_samples: int         #: samples of the rail profile
     n_loaded: int                #: sleepers that load the ground (with force copies)
     loaded_extent: tuple[float, float]  #: x of the first and last loaded sleeper, m
@@ -1231,15 +1220,6 @@ class RunSize:
     def bin_spacing(self) -> float:
         """Frequency spacing of the force and receiver spectra, Hz."""
         return 1.0 / (self.n_fft * self.dt)
-
-
-def _z_rows(track, dt: float, element_length: float) -> int:
-    """Stored rows per column of the inverse effective track matrix (its decay length)."""
-    rail = track.rail
-    mass = rail.density * rail.area
-    decay = (rail.youngs_modulus * rail.second_moment_of_area * dt * dt / mass) ** 0.25
-    dofs_per_metre = 2.0 / element_length + 1.0 / track.sleeper_spacing
-    return int(2.0 * _Z_DECAY_LENGTHS * decay * dofs_per_metre) + 4
 
 
 def _valid_block(s: Scenario, train, length: float, duration: float, spacing: float):
@@ -1269,7 +1249,7 @@ def _run_size(s: Scenario, train, track) -> RunSize:
     """The :class:`RunSize` of a validated scenario with its built train and track."""
     from railvib import spectra
     from railvib.hybrid import GROUND_EXACT_MAX_FREQUENCIES, GROUND_MAX_FREQUENCY_STEP
-    from railvib.timedomain import DEFAULT_DT, _pass_by_size
+    from railvib.timedomain import DEFAULT_DT, _buffer_memory, _pass_by_size
 
     a = s.analysis
     dt = DEFAULT_DT if a.dt is None else a.dt
@@ -1278,14 +1258,8 @@ def _run_size(s: Scenario, train, track) -> RunSize:
     length, duration = pass_by.rail_length, pass_by.duration
     n_steps = max(pass_by.n_steps, 1)
     n_sleepers = int(round(length / spacing)) + 1
-    element = 0.5 * spacing
-    n_nodes = int(round(length / element)) + 1
-    rigid_pad = math.isinf(track.pad.stiffness)
-    n_dofs = 2 * n_nodes + (0 if rigid_pad else n_sleepers)
-    n_cars, n_w = len(train.cars), train.n_wheelsets
-    n_vehicle = 10 * n_cars + sum(2 * len(c.wheelset.modes) for c in train.cars)
-    n_bump = sum(2 for c in train.cars if c.bump_stop)
-    n_channels = 1 + 2 * n_w + n_bump + n_sleepers + 2 + 2 * n_vehicle
+    # simulate's buffers: every step recorded, one rail output, rail elements of half a spacing
+    buffers = _buffer_memory(train, track, length, 0.5 * spacing, n_steps, 1, 1, s.track.joint is not None)
     profile = _profile_samples(s, length)
     # The coupled record: the simulated one, or the valid block and its copies.
     n_record = n_steps + 1
@@ -1318,8 +1292,9 @@ def _run_size(s: Scenario, train, track) -> RunSize:
         n_ground = min(n_freq, math.ceil((f_hi - f_lo) / step) + 1)
     return RunSize(dt=dt, speed=s.train.speed, duration=duration, track_length=length,
                    sleeper_spacing=spacing, n_steps=n_steps,
-                   n_sleepers=n_sleepers, n_track_dofs=n_dofs, z_rows=_z_rows(track, dt, element),
-                   n_channels=n_channels, profile_samples=profile, n_loaded=n_loaded,
+                   n_sleepers=n_sleepers, n_track_dofs=buffers["n_dofs"],
+                   n_channels=buffers["n_channels"] + 1, records_bytes=buffers["records"],
+                   fe_track_bytes=buffers["track"], profile_samples=profile, n_loaded=n_loaded,
                    loaded_extent=extent, n_coupled=n_coupled, n_fft=n_fft,
                    n_receivers=len(s.receivers), n_frequencies=n_freq, n_ground_frequencies=n_ground)
 
@@ -1344,8 +1319,7 @@ def time_domain_memory(size: RunSize) -> MemoryStage:
     """The time-domain records (every channel, every step: the pass-by), the FE track and
     the rail profile."""
     n_rec = size.n_steps + 1
-    records = n_rec * (size.n_channels * _F8 + _U4)
-    fe = size.n_track_dofs * (_Z_VALUES_PER_ROW * size.z_rows + _FE_VALUES_PER_DOF) * _F8
+    records, fe = size.records_bytes, size.fe_track_bytes
     profile = size.profile_samples * _PROFILE_BYTES_PER_SAMPLE
     what = (f"records of {n_rec} time steps x {size.n_channels} channels ({records / 1e9:.3g} GB), "
             f"FE track of {size.n_track_dofs} dofs ({fe / 1e9:.3g} GB)"

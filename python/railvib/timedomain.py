@@ -523,19 +523,31 @@ def _simulation_memory(train: Train, track: Track, run: _RunLayout, output_every
                        n_rail_outputs: int, joint: bool) -> dict:
     """The large buffers of a run, bytes: ``records`` (the recorded histories)
     and ``track`` (the FE track and its time-stepping matrices), with the
-    counts they come from."""
-    n_elements = round(run.length / run.element_length)
+    counts they come from (:func:`_buffer_memory` of the run's layout)."""
+    return _buffer_memory(train, track, run.length, run.element_length, run.n_steps, output_every,
+                          n_rail_outputs, joint)
+
+
+def _buffer_memory(train: Train, track: Track, length: float, element_length: float, n_steps: int,
+                   output_every: int, n_rail_outputs: int, joint: bool) -> dict:
+    """The large buffers of a run of ``n_steps`` on a rail of ``length`` (m) in
+    elements of ``element_length`` (m), bytes: ``records`` (the recorded
+    histories: time, Newton counts and ``n_channels`` float64 channels) and
+    ``track`` (the FE track and its time-stepping matrices), with the counts
+    they come from (``n_records``, ``n_channels``, ``n_dofs``)."""
+    n_elements = round(length / element_length)
     n_nodes = n_elements + 1
-    n_sleepers = round(run.length / track.sleeper_spacing) + 1
+    n_sleepers = round(length / track.sleeper_spacing) + 1
     n_dofs = 2 * n_nodes + (0 if track.pad.rigid else n_sleepers)
     if joint:
-        n_dofs += 2 + 2 * (2 * max(1, round(0.5 * JointClamp().length / run.element_length)) + 1)
+        n_dofs += 2 + 2 * (2 * max(1, round(0.5 * JointClamp().length / element_length)) + 1)
     if track.invert is not None:
         n_dofs += 2 * n_nodes
     n_w = train.n_wheelsets
-    n_channels = (2 * n_w + 2 * len(train.cars) + n_sleepers + 2 * n_rail_outputs
+    n_bump_stops = sum(2 for car in train.cars if car.bump_stop is not None)  # one per bogie
+    n_channels = (2 * n_w + n_bump_stops + n_sleepers + 2 * n_rail_outputs
                   + 2 * _vehicle_dofs(train))
-    n_records = run.n_steps // output_every + 1
+    n_records = n_steps // output_every + 1
     records = n_records * (8.0 * n_channels + 8.0 + 4.0)
     inverse_block = 8.0 * n_dofs * min(2 * n_nodes, _memory.INVERSE_BLOCK)
     fe = n_dofs * float(_memory.FE_BYTES_PER_DOF) + inverse_block
