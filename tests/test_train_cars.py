@@ -225,6 +225,7 @@ dt = 2e-4
 track_length = 90.0
 [outputs]
 figures = false
+time_histories = true  # passby.npz, read back below
 """.format(cars=toml_cars(HEAVY, LIGHT))
 
 
