@@ -17,29 +17,9 @@ import railvib
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(sys.platform != "linux", reason="/proc and process groups")]
 
-# The small case of test_run.py: a ground stage of 220 frequencies in blocks, several seconds
-# on two workers, and a first progress line after the first block.
-SCENARIO = """
-name = "small"
-[train]
-preset = "test_3car"
-speed = 13.9
-[track]
-preset = "convurt"
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 63.0
-dt = 2e-4
-track_length = 80.0
-"""
+# The small case of the end-to-end tests: a ground stage of 220 frequencies in blocks, several
+# seconds on two workers, and a first progress line after the first block.
+from small_scenario import SMALL as SCENARIO  # noqa: E402 (tests/ is on the path)
 
 #: Seconds a stopped run may take to end (the target is well under one second; the
 #: margin is for a loaded test machine).
