@@ -1,0 +1,200 @@
+"""The physical objects of a validated scenario, from the library presets.
+
+:func:`build` gives a :class:`BuiltScenario` (the train, the track, the roughness,
+the joint, the ground and the receivers); the ``_build_*`` steps are also what the
+loader runs to check a section with the constructors of :mod:`railvib.track`,
+:mod:`railvib.roughness` and :mod:`railvib.ground`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from railvib.scenario.schema import (BEM_WIDTH_MARGIN, TRACK_PRESETS, TRAIN_PRESETS, GroundSpec,
+                                     JointSpec, LayerSpec, RoughnessSpec, Scenario, TrackSpec,
+                                     TrainSpec)
+
+
+def _build_track(spec: TrackSpec):
+    from railvib import presets
+    from railvib.track import Rail, RailPad, Sleeper, Support, Track
+
+    def given(part) -> dict:
+        return {} if part is None else {k: v for k, v in dataclasses.asdict(part).items()
+                                        if v is not None}
+
+    if spec.preset is not None:
+        base = getattr(presets, TRACK_PRESETS[spec.preset])()
+        parts = {
+            "rail": dataclasses.replace(base.rail, **given(spec.rail)),
+            "pad": dataclasses.replace(base.pad, **given(spec.pad)),
+            "sleeper": dataclasses.replace(base.sleeper, **given(spec.sleeper)),
+            "support": dataclasses.replace(base.support, **given(spec.support)),
+        }
+        extra = {}
+        if spec.sleeper_spacing is not None:
+            extra["sleeper_spacing"] = spec.sleeper_spacing
+        if spec.rails is not None:
+            extra["rails"] = spec.rails
+        return dataclasses.replace(base, **parts, **extra)
+    return Track(rail=Rail(**given(spec.rail)), pad=RailPad(**given(spec.pad)),
+                 sleeper=Sleeper(**given(spec.sleeper)), support=Support(**given(spec.support)),
+                 sleeper_spacing=spec.sleeper_spacing,
+                 **({} if spec.rails is None else {"rails": spec.rails}))
+
+
+def _build_joint(spec: JointSpec | None):
+    if spec is None:
+        return None
+    from railvib.roughness import RailJoint
+
+    return RailJoint(**dataclasses.asdict(spec))
+
+
+def _build_roughness(spec: RoughnessSpec):
+    from railvib import roughness as rg
+
+    if spec.preset == "none":
+        return None
+    if spec.preset is None:
+        out = rg.from_table(list(spec.wavelength), list(spec.level),
+                            name=spec.name or "roughness table")
+        if spec.min_wavelength is not None or spec.max_wavelength is not None:
+            out = out.truncate(spec.min_wavelength, spec.max_wavelength)
+        return out
+    if spec.preset == "iso3095":
+        out = rg.iso3095_limit()
+        if spec.min_wavelength is not None or spec.max_wavelength is not None:
+            out = out.truncate(spec.min_wavelength, spec.max_wavelength)
+        return out
+    level = spec.preset.split("_", 1)[1]  # ore_low / ore_high
+    kwargs = {}
+    if spec.min_wavelength is not None:
+        kwargs["min_wavelength"] = spec.min_wavelength
+    if spec.max_wavelength is not None:
+        kwargs["max_wavelength"] = spec.max_wavelength
+    return rg.ore_spectrum(level, **kwargs)
+
+
+def _build_layer(spec: LayerSpec):
+    from railvib.ground import Layer
+
+    return Layer(spec.thickness, cp=spec.cp, cs=spec.cs, rho=spec.rho, loss_factor=spec.loss_factor)
+
+
+def _layered_ground(spec: GroundSpec):
+    """The layered half-space of a ground spec (preset or layers)."""
+    from railvib import ground as gr
+
+    if spec.preset is not None:
+        options = {}
+        if spec.upper_layer_thickness is not None:
+            options["upper_layer_thickness"] = spec.upper_layer_thickness
+        return gr.ground(spec.preset, **options)
+    return gr.LayeredHalfspace(tuple(_build_layer(layer) for layer in spec.layers))
+
+
+def _bem_top_frequency(analysis) -> float:
+    """The highest frequency the ground is evaluated at, Hz: the upper edge of
+    the top third-octave band of the analysis range."""
+    from railvib import spectra
+
+    return float(spectra.third_octave_bands(analysis.fmin, analysis.fmax).upper[-1])
+
+
+def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, float, float]:
+    """(element length, width) of the 2.5D BE surface mesh, m: as given, or the
+    mesh rule at ``fmax`` (bem25d.NODES_PER_WAVELENGTH nodes per shortest shear
+    wavelength) and the farthest receiver plus BEM_WIDTH_MARGIN on each side;
+    and the shortest shear speed of the layers, m/s."""
+    from railvib.ground import bem25d
+
+    cs = min(layer.cs for layer in _layered_ground(spec).layers)
+    element = spec.element_length
+    if element is None:
+        element = bem25d.max_element_length(cs, fmax)
+    width = spec.width
+    if width is None:
+        width = 2.0 * (max(abs(r.y) for r in receivers) + BEM_WIDTH_MARGIN)
+    return element, width, cs
+
+
+def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
+    lh = _layered_ground(spec)
+    if spec.model != "bem25d":
+        return lh
+    import warnings
+
+    from railvib.ground import bem25d
+
+    element, width, _ = _bem_mesh_size(spec, receivers, fmax)
+    with warnings.catch_warnings():
+        # a coarse ground.element_length was reported when the scenario was read
+        warnings.filterwarnings("ignore", message="element_length = .* nodes per shortest shear wavelength")
+        if len(lh.layers) == 1:
+            return bem25d.halfspace(lh, element, width, f_max=fmax)
+        return bem25d.layered(lh, element, width, f_max=fmax)
+
+
+def _build_train(spec: TrainSpec):
+    from railvib import presets, vehicle
+
+    if spec.preset is not None:
+        return getattr(presets, TRAIN_PRESETS[spec.preset])()
+    return vehicle.train_from_cars([dataclasses.asdict(car) for car in spec.cars])
+
+
+@dataclass(frozen=True)
+class BuiltScenario:
+    """The physical objects of a scenario.
+
+    ``train`` (the time-domain train), ``speed`` (m/s), ``track``
+    (:class:`railvib.track.Track`), ``roughness``
+    (:class:`railvib.roughness.RoughnessSpectrum` or None for a smooth rail),
+    ``joint`` (:class:`railvib.roughness.RailJoint` or None), ``ground`` (a
+    :class:`railvib.ground.GroundModel`), ``receiver_names`` and
+    ``receiver_xy`` (tuple of (x, y) surface points, m), and the ``scenario``.
+    """
+
+    scenario: Scenario
+    train: Any
+    speed: float
+    track: Any
+    roughness: Any
+    joint: Any
+    ground: Any
+    receiver_names: tuple[str, ...]
+    receiver_xy: tuple[tuple[float, float], ...]
+
+    def simulate_kwargs(self) -> dict:
+        """Keyword arguments for ``railvib.timedomain.simulate`` (None = engine default)."""
+        a = self.scenario.analysis
+        return {"train": self.train, "track": self.track, "speed": self.speed,
+                "roughness": self.roughness, "joint": self.joint, "dt": a.dt,
+                "duration": a.duration, "track_length": a.track_length,
+                "seed": self.scenario.roughness.seed}
+
+
+def build(scenario: Scenario, *, train: bool = True) -> BuiltScenario:
+    """The physical objects of a validated scenario, from the library presets.
+
+    ``train=False`` skips the train (for the parts of a run that do not need
+    the time-domain model; ``BuiltScenario.train`` is then None).
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario "
+                         "(from load_scenario or builtin_scenario)")
+    ground = _build_ground(scenario.ground, scenario.receivers, _bem_top_frequency(scenario.analysis))
+    return BuiltScenario(
+        scenario=scenario,
+        train=_build_train(scenario.train) if train else None,
+        speed=scenario.train.speed,
+        track=_build_track(scenario.track),
+        roughness=_build_roughness(scenario.roughness),
+        joint=_build_joint(scenario.track.joint),
+        ground=ground,
+        receiver_names=tuple(r.name for r in scenario.receivers),
+        receiver_xy=tuple((r.x, r.y) for r in scenario.receivers),
+    )

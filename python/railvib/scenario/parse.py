@@ -1,0 +1,428 @@
+"""Reading the sections of a scenario file into Specs, and the whole file into a Scenario.
+
+One parser per section checks its table against the keys of its Spec
+(:mod:`railvib.scenario.schema`, :func:`railvib.scenario.values._check_table`), then
+the relations between keys (a preset or a definition from scratch, a roughness table
+of equal lengths, ...) and the physical checks of the railvib constructors.
+:func:`_validate` runs them all, then the checks of the whole scenario
+(:mod:`railvib.scenario.checks`), and raises every problem found as one
+:class:`railvib.scenario.values.ScenarioError`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from railvib.scenario.build import _build_joint, _build_layer, _build_roughness, _build_track
+from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs
+from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, CAR_FIELDS, GROUND_FIELDS,
+                                     GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS,
+                                     PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
+                                     RECEIVER_SET_FIELDS, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
+                                     SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
+                                     TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS,
+                                     TRAIN_PRESETS, TRAIN_TABLES, _ISO2631_FACTOR_NAMES, AnalysisSpec,
+                                     CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
+                                     PadSpec, RailSpec, ReceiverSpec, RoughnessSpec, Scenario,
+                                     SleeperSpec, SupportSpec, TrackSpec, TrainSpec,
+                                     _ground_preset_names)
+from railvib.scenario.values import (_NOVALUE, ScenarioError, _check_table, _Collector,
+                                     _accepted, _is_number, _ok, _suggest, _type_name)
+from railvib.vehicle import CAR_KEYS_NAMED_OTHERWISE, car_from_table, car_key_hint
+
+
+def _each_table(path: str, items: list, fields, err: _Collector):
+    """(index, key path, checked values or None) of each table of a list of tables."""
+    for i, item in enumerate(items):
+        item_path = f"{path}[{i}]"
+        yield i, item_path, _check_table(item_path, item, fields, err)
+
+
+def _train(raw, err: _Collector) -> TrainSpec | None:
+    vals = _check_table("train", raw, TRAIN_FIELDS, err, tables=TRAIN_TABLES)
+    if vals is None:
+        return None
+    cars_raw = vals.pop("cars", None)
+    cars = None
+    if vals["preset"] is None and cars_raw is None:
+        if err.suggested & {"train.preset", "train.cars"}:
+            return None  # a misspelt preset / cars key: reported already
+        err.add("train", _NOVALUE, "give either preset (one of "
+                + ", ".join(map(repr, TRAIN_PRESETS)) + ") or a list of cars ([[train.cars]])")
+        return None
+    if vals["preset"] is not None and cars_raw is not None:
+        err.add("train.cars", _NOVALUE, "give either train.preset or train.cars, not both")
+        return None
+    if cars_raw is not None:
+        if not isinstance(cars_raw, list) or not cars_raw:
+            err.add("train.cars", cars_raw, "must be a non-empty list of car tables ([[train.cars]])")
+            return None
+        cars = []
+        for i, car in enumerate(cars_raw):
+            cv = _check_table(f"train.cars[{i}]", _not_car_keys(f"train.cars[{i}]", car, err),
+                              CAR_FIELDS, err)
+            if _ok(cv) and _car_is_buildable(f"train.cars[{i}]", cv, err):
+                cars.append(CarSpec(**cv))
+        if len(cars) != len(cars_raw):
+            return None
+        cars = tuple(cars)
+    if not _ok(vals):
+        return None
+    return TrainSpec(speed=vals["speed"], preset=vals["preset"], cars=cars)
+
+
+def _not_car_keys(path: str, car, err: _Collector):
+    """The car table without the keys that name a quantity the table calls
+    otherwise (railvib.vehicle.CAR_KEYS_NAMED_OTHERWISE), each reported with
+    the key to give instead."""
+    if not isinstance(car, dict):
+        return car
+    for key in sorted(set(car) & set(CAR_KEYS_NAMED_OTHERWISE)):
+        err.add(f"{path}.{key}", _NOVALUE, "unknown key" + car_key_hint(key, CAR_FIELDS))
+    return {k: val for k, val in car.items() if k not in CAR_KEYS_NAMED_OTHERWISE}
+
+
+def _car_is_buildable(path: str, values: dict, err: _Collector) -> bool:
+    """Whether the checked values of a car table make a railvib.vehicle.Car
+    (the relations between keys: the wheelbase in the length, a bump stop given
+    whole); the reason is recorded under the car's key path if not."""
+    return _accepted(path, values, car_from_table, err) is not None
+
+
+#: The component tables of a track: name -> (keys, Spec).
+_TRACK_COMPONENTS = {"rail": (RAIL_FIELDS, RailSpec), "pad": (PAD_FIELDS, PadSpec),
+                     "sleeper": (SLEEPER_FIELDS, SleeperSpec),
+                     "support": (SUPPORT_FIELDS, SupportSpec)}
+
+
+def _track(raw, track_length, err: _Collector) -> TrackSpec | None:
+    if raw is None:
+        raw = {}
+    vals = _check_table("track", raw, TRACK_FIELDS, err, tables=TRACK_TABLES)
+    if vals is None:
+        return None
+    ok = _ok(vals)
+    components = [name for name in _TRACK_COMPONENTS if name in raw]
+    if "preset" not in raw and not components:
+        vals["preset"] = "convurt"  # the default track
+    preset = vals["preset"]
+    defined_from_scratch = "preset" not in raw and bool(components)
+    if defined_from_scratch:
+        missing = [f"[track.{n}]" for n in _TRACK_COMPONENTS if n not in raw]
+        if vals["sleeper_spacing"] is None:
+            missing.append("sleeper_spacing")
+        if missing:
+            err.add("track", _NOVALUE, "without track.preset the track needs [track.rail], "
+                    "[track.pad], [track.sleeper], [track.support] and sleeper_spacing; missing: "
+                    + ", ".join(missing) + " (or set preset = "
+                    + " or ".join(map(repr, TRACK_PRESETS)) + " and override its values)")
+            ok = False
+    comps: dict[str, Any] = {}
+    for name, (fields, cls) in _TRACK_COMPONENTS.items():
+        table = vals.pop(name, None)
+        if table is None:
+            comps[name] = None
+            continue
+        cv = _check_table(f"track.{name}", table, fields, err, partial=not defined_from_scratch)
+        if not _ok(cv):
+            ok = False
+            continue
+        comps[name] = cls(**{k: cv[k] for k in fields})
+    joint_raw = vals.pop("joint", False)
+    joint = None
+    if isinstance(joint_raw, bool):
+        if joint_raw:
+            joint = _joint({}, track_length, err)
+            ok = ok and joint is not None
+    elif isinstance(joint_raw, dict):
+        joint = _joint(joint_raw, track_length, err)
+        ok = ok and joint is not None
+    else:
+        err.add("track.joint", joint_raw, f"must be true, false or a table [track.joint] "
+                f"(keys {', '.join(JOINT_FIELDS)}), not {_type_name(joint_raw)}")
+        ok = False
+    if not ok:
+        return None
+    spec = TrackSpec(preset=preset, sleeper_spacing=vals["sleeper_spacing"], rails=vals["rails"],
+                     joint=joint, **comps)
+    return _accepted("track", spec, _build_track, err)  # the physical checks of railvib.track
+
+
+#: Misspelt keys ("did you mean") after which a missing track length is no news.
+_TRACK_LENGTH_KEYS = frozenset({"analysis", "analysis.track_length"})
+
+
+def _joint(raw, track_length, err: _Collector) -> JointSpec | None:
+    vals = _check_table("track.joint", raw, JOINT_FIELDS, err)
+    if not _ok(vals):
+        return None
+    if vals["position"] is None:
+        if track_length is None:
+            if err.suggested & _TRACK_LENGTH_KEYS:
+                return None  # a misspelt analysis section or track_length: reported already
+            err.add("track.joint.position", _NOVALUE,
+                    "missing: give the joint position (m), or analysis.track_length so that the "
+                    "joint goes in the middle of the track")
+            return None
+        vals["position"] = 0.5 * track_length
+    return _accepted("track.joint", JointSpec(**vals), _build_joint, err)
+
+
+def _roughness(raw, err: _Collector) -> RoughnessSpec | None:
+    if raw is None:
+        raw = {"preset": "none"}
+    vals = _check_table("roughness", raw, ROUGHNESS_FIELDS, err)
+    if not _ok(vals):
+        return None
+    table = vals["wavelength"] is not None or vals["level"] is not None
+    if table and "preset" in raw:
+        err.add("roughness", _NOVALUE, "give either roughness.preset or a table "
+                "(roughness.wavelength and roughness.level), not both")
+        return None
+    if table:
+        vals["preset"] = None
+        for key in ("wavelength", "level"):
+            if vals[key] is None:
+                err.add(f"roughness.{key}", _NOVALUE,
+                        "missing: a roughness table needs both wavelength (m) and level (dB re 1 um)")
+                return None
+        if len(vals["wavelength"]) != len(vals["level"]):
+            err.add("roughness.level", vals["level"],
+                    f"must have as many values as roughness.wavelength ({len(vals['wavelength'])})")
+            return None
+    else:
+        if vals["preset"] is None:
+            vals["preset"] = "none"
+        if vals["name"] is not None:
+            err.add("roughness.name", vals["name"], "only for a roughness table")
+            return None
+        if vals["preset"] == "none":
+            for key in ("seed", "min_wavelength", "max_wavelength"):
+                if vals[key] is not None:
+                    err.add(f"roughness.{key}", vals[key], "has no effect with preset = 'none' "
+                            "(a smooth rail): remove it or choose a roughness")
+                    return None
+    return _accepted("roughness", RoughnessSpec(**vals), _build_roughness, err)
+
+
+def _ground(raw, err: _Collector) -> GroundSpec | None:
+    vals = _check_table("ground", raw, GROUND_FIELDS, err, tables=GROUND_TABLES)
+    if vals is None:
+        return None
+    layers_raw = vals.pop("layers", None)
+    ok = _ok(vals)
+    preset = vals["preset"]
+    if preset is not None:
+        names = _ground_preset_names()
+        if preset not in names:
+            err.add("ground.preset", preset, "must be one of " + ", ".join(map(repr, names))
+                    + _suggest(preset, names))
+            ok = False
+        elif preset == "london_clay" and vals["upper_layer_thickness"] is None:
+            err.add("ground.upper_layer_thickness", _NOVALUE,
+                    "missing: the 'london_clay' preset needs the upper-layer thickness (m), which "
+                    "the thesis does not give")
+            ok = False
+    if vals["upper_layer_thickness"] is not None and preset != "london_clay":
+        err.add("ground.upper_layer_thickness", vals["upper_layer_thickness"],
+                "only for ground.preset = 'london_clay'")
+        ok = False
+    for key in ("element_length", "width"):
+        if vals[key] is not None and vals["model"] != "bem25d":
+            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' (here "
+                    f"{vals['model']!r})")
+            ok = False
+    if (preset is None) == (layers_raw is None):
+        if err.suggested & {"ground.preset", "ground.layers"}:
+            pass  # a misspelt preset / layers key: reported already
+        elif preset is None and "preset" not in raw:
+            err.add("ground", _NOVALUE, "give either preset (one of "
+                    + ", ".join(map(repr, _ground_preset_names()))
+                    + ") or layers = [{thickness, cp, cs, rho, loss_factor}, ...]")
+        elif preset is not None:
+            err.add("ground.layers", _NOVALUE, "give either ground.preset or ground.layers, not both")
+        return None
+    layers = None
+    if layers_raw is not None:
+        if not isinstance(layers_raw, list) or not layers_raw:
+            err.add("ground.layers", layers_raw,
+                    "must be a non-empty list of tables {thickness, cp, cs, rho, loss_factor}")
+            return None
+        layers = []
+        n = len(layers_raw)
+        for i, path, lv in _each_table("ground.layers", layers_raw, LAYER_FIELDS, err):
+            if not _ok(lv):
+                ok = False
+                continue
+            last = i == n - 1
+            if last and lv["thickness"] is not None:
+                err.add(f"{path}.thickness", lv["thickness"], "the last layer is the half-space: "
+                        "omit its thickness")
+                ok = False
+                continue
+            if not last and lv["thickness"] is None:
+                err.add(f"{path}.thickness", _NOVALUE, "missing (required for every layer but "
+                        "the last, the half-space: a number > 0 in m)")
+                ok = False
+                continue
+            spec = _accepted(path, LayerSpec(**lv), _build_layer, err)
+            if spec is None:
+                ok = False
+                continue
+            layers.append(spec)
+        layers = tuple(layers)
+    if not ok:
+        return None
+    return GroundSpec(model=vals["model"], preset=preset,
+                      upper_layer_thickness=vals["upper_layer_thickness"], layers=layers,
+                      element_length=vals["element_length"], width=vals["width"])
+
+
+def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] | None:
+    def middle(path):
+        if track_length is None:
+            if err.suggested & _TRACK_LENGTH_KEYS:
+                return None  # a misspelt analysis section or track_length: reported already
+            err.add(path, _NOVALUE, "missing: give x (m along the track), or "
+                    "analysis.track_length so that the receiver lies at the middle of the track")
+            return None
+        return 0.5 * track_length
+
+    out = []
+    if isinstance(raw, dict):
+        vals = _check_table("receivers", raw, RECEIVER_SET_FIELDS, err)
+        if not _ok(vals):
+            return None
+        x = vals["x"] if vals["x"] is not None else middle("receivers.x")
+        if x is None:
+            return None
+        for d in vals["distances"]:
+            out.append(ReceiverSpec(name=f"y={d:g} m", x=x, y=d))
+    elif isinstance(raw, list):
+        if not raw:
+            err.add("receivers", raw, "must not be empty")
+            return None
+        ok = True
+        for i, path, pv in _each_table("receivers", raw, RECEIVER_POINT_FIELDS, err):
+            if not _ok(pv):
+                ok = False
+                continue
+            x = pv["x"] if pv["x"] is not None else middle(f"{path}.x")
+            if x is None:
+                ok = False
+                continue
+            name = pv["name"] if pv["name"] is not None else f"R{i + 1}"
+            out.append(ReceiverSpec(name=name, x=x, y=pv["y"]))
+        if not ok:
+            return None
+    else:
+        err.add("receivers", raw, "must be a table {distances = [...]} or a list of points "
+                f"[[receivers]] with x, y, name; not {_type_name(raw)}")
+        return None
+    names = [r.name for r in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        err.add("receivers", _NOVALUE, "receiver names must be unique; repeated: "
+                + ", ".join(map(repr, dup)))
+        return None
+    return tuple(out)
+
+
+def _analysis(raw, err: _Collector) -> AnalysisSpec | None:
+    if raw is None:
+        raw = {}
+    fields = dict(ANALYSIS_FIELDS)
+    factor = raw.get("iso2631_multiplying_factor") if isinstance(raw, dict) else None
+    if isinstance(factor, str):
+        fields["iso2631_multiplying_factor"] = Field("str", choices=_ISO2631_FACTOR_NAMES)
+    vals = _check_table("analysis", raw, fields, err)
+    if not _ok(vals):
+        return None
+    ok = True
+    if not vals["fmin"] < vals["fmax"]:
+        err.add("analysis.fmax", vals["fmax"], f"must be > analysis.fmin = {vals['fmin']:g} Hz")
+        ok = False
+    if vals["dt"] is not None and vals["fmax"] > 0.5 / vals["dt"] * (1 + 1e-12):
+        err.add("analysis.dt", vals["dt"], f"must be <= 1 / (2 fmax) = {0.5 / vals['fmax']:g} s "
+                f"for fmax = {vals['fmax']:g} Hz")
+        ok = False
+    if ok:
+        from railvib import spectra
+
+        try:
+            top = float(spectra.third_octave_bands(vals["fmin"], vals["fmax"]).upper[-1])
+        except ValueError:
+            err.add("analysis.fmin", vals["fmin"], f"no third-octave band has its nominal centre between "
+                    f"analysis.fmin and analysis.fmax = {vals['fmax']:g} Hz: widen the range")
+            return None
+        if vals["dt"] is not None and top > 0.5 / vals["dt"] * (1 + 1e-12):
+            err.add("analysis.dt", vals["dt"], f"must be <= 1 / (2 f_top) = {0.5 / top:.4g} s: the top "
+                    f"third-octave band (analysis.fmax = {vals['fmax']:g} Hz) reaches f_top = "
+                    f"{top:.4g} Hz, above the Nyquist frequency 1 / (2 dt) = {0.5 / vals['dt']:.4g} Hz")
+            ok = False
+    crit = vals["criteria"]
+    if len(set(crit)) != len(crit):
+        twice = sorted({c for c in crit if crit.count(c) > 1})
+        err.add("analysis.criteria", crit, "lists " + ", ".join(map(repr, twice)) + " twice")
+        ok = False
+    if not ok:
+        return None
+    return AnalysisSpec(**vals)
+
+
+def _outputs(raw, err: _Collector) -> OutputSpec | None:
+    vals = _check_table("outputs", {} if raw is None else raw, OUTPUT_FIELDS, err)
+    return OutputSpec(**vals) if _ok(vals) else None
+
+
+def _validate(data: dict, default_name: str) -> Scenario:
+    err = _Collector()
+    tv = _check_table("", data, TOP_FIELDS, err, tables=SECTIONS)
+    for sec in REQUIRED_SECTIONS:
+        if sec not in data and sec not in err.suggested:
+            example = {"train": "[train] with preset (e.g. 'test_3car') and speed (m/s)",
+                       "ground": "[ground] with preset (e.g. 'soft') or layers",
+                       "receivers": "receivers = {distances = [4, 6, 8, 10]} or [[receivers]] points"}
+            err.add(sec, _NOVALUE, f"missing section (required: {example[sec]})")
+    analysis = _analysis(data.get("analysis"), err)
+    track_length = None
+    if analysis is not None:
+        track_length = analysis.track_length
+    elif isinstance(data.get("analysis"), dict):
+        tl = data["analysis"].get("track_length")
+        track_length = float(tl) if _is_number(tl) and tl > 0 and math.isfinite(tl) else None
+    train = _train(data["train"], err) if "train" in data else None
+    track = _track(data.get("track"), track_length, err)
+    roughness = _roughness(data.get("roughness"), err)
+    ground = _ground(data["ground"], err) if "ground" in data else None
+    receivers = _receivers(data["receivers"], track_length, err) if "receivers" in data else None
+    outputs = _outputs(data.get("outputs"), err)
+    if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
+        _check_bem_mesh(ground, receivers, analysis, err)
+    if ground is not None and receivers is not None and analysis is not None:
+        if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None \
+                and not err.suggested & {"analysis", "analysis.disc_radius"}:
+            for i, r in enumerate(receivers):
+                if r.y == 0.0:
+                    err.add(f"receivers[{i}].y", r.y,
+                            f"receiver {r.name!r} is on the track centre line, where the point "
+                            f"loads of the axisymmetric ground model '{ground.model}' are singular: "
+                            "move it off the centre line (y != 0) or set analysis.disc_radius (m)")
+    if train is not None and analysis is not None and train.speed == 0.0:
+        for key in ("force_copies_before", "force_copies_after"):
+            if getattr(analysis, key):
+                err.add(f"analysis.{key}", getattr(analysis, key),
+                        "copies of the sleeper forces are delayed by the travel time, so they need "
+                        f"train.speed > 0 (here 0 m/s): give a speed or set analysis.{key} = 0")
+    scenario = None
+    if not err.errors:
+        scenario = Scenario(name=tv["name"] if tv["name"] is not None else default_name,
+                            description=tv["description"], train=train, track=track,
+                            roughness=roughness, ground=ground, receivers=receivers,
+                            analysis=analysis, outputs=outputs)
+        _check_run_inputs(scenario, isinstance(data["receivers"], dict), err)
+    if err.errors:
+        name = tv.get("name")  # a bad or misspelt name must not garble the header
+        raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")
+    return scenario
