@@ -19,7 +19,8 @@ Schema
 Every key (its type, unit, allowed range or choices, default and description)
 is declared once, as a field of the frozen Spec dataclass that holds it
 (:mod:`railvib.scenario.schema`); the validation, the Specs, the writer and the
-docs follow from it.  Units SI.  The
+reference page ``docs/scenario-reference.md`` (:func:`reference_markdown`,
+``python -m railvib.scenario.reference``) follow from it.  Units SI.  The
 sections: ``[train]`` (required: ``speed`` and a ``preset`` or
 ``[[train.cars]]``), ``[track]`` (default the ``"convurt"`` preset; a preset
 with overrides, or ``[track.rail]``, ``[track.pad]``, ``[track.sleeper]``,
@@ -33,7 +34,7 @@ Layout: :mod:`~railvib.scenario.schema` (the keys and the Specs),
 :mod:`~railvib.scenario.parse` (the sections), :mod:`~railvib.scenario.checks`
 (the run size, memory and physics checks of the whole scenario),
 :mod:`~railvib.scenario.load`, :mod:`~railvib.scenario.build`,
-:mod:`~railvib.scenario.write`.
+:mod:`~railvib.scenario.write` and :mod:`~railvib.scenario.docs` (the reference page).
 
 Errors: every problem found gives one line naming the key path (e.g.
 ``train.speed``), the bad value and what is allowed; all of them are collected
@@ -57,6 +58,7 @@ from railvib.scenario.build import (BuiltScenario, _bem_mesh_size, _bem_top_freq
 from railvib.scenario.checks import (RAYLEIGH_WARNING_FRACTION, MemoryStage, RunSize, _check_bem_mesh,
                                      _check_run_inputs, _run_size, available_memory, coupling_memory,
                                      ground_memory, memory_estimate, time_domain_memory)
+from railvib.scenario.docs import reference_markdown
 from railvib.scenario.load import (_BUILTIN_DIR, _parse, _read_scenario_file, builtin_scenario,
                                    builtin_scenario_names, list_presets, load_scenario)
 from railvib.scenario.parse import _validate
@@ -79,7 +81,7 @@ __all__ = [
     "SleeperSpec", "SupportSpec", "JointSpec", "RoughnessSpec", "GroundSpec", "LayerSpec",
     "ReceiverSpec", "AnalysisSpec", "OutputSpec", "BuiltScenario",
     "load_scenario", "builtin_scenario", "builtin_scenario_names", "to_toml", "build",
-    "RunSize", "memory_estimate", "available_memory",
+    "RunSize", "memory_estimate", "available_memory", "reference_markdown",
     "list_presets", "TRAIN_PRESETS", "TRACK_PRESETS", "ROUGHNESS_PRESETS", "GROUND_MODELS",
     "CRITERIA", "REFERENCE_VELOCITIES",
 ]
