@@ -239,11 +239,12 @@ def _car_key(name: str, unit: str, text: str, make=None) -> Any:
     """An optional car key (``make``: :func:`positive` or :func:`nonneg`, else a string) with
     the default railvib.vehicle.CAR_TABLE_DEFAULTS states, in its description and as its
     default text."""
-    kw = {"doc": _car_doc(name, text), "default_text": CAR_TABLE_DEFAULTS[name]}
-    return key("str", **kw) if make is None else make(unit, **kw)
+    doc, default_text = _car_doc(name, text), CAR_TABLE_DEFAULTS[name]
+    if make is None:
+        return key("str", doc=doc, default_text=default_text)
+    return make(unit, doc=doc, default_text=default_text)
 
 
-_spec = dataclass(frozen=True, kw_only=True)
 _PRESET_VALUE = "the preset's value"
 
 
@@ -259,7 +260,7 @@ def _component_key(unit: str, doc: str, **kw) -> Any:
 # ---------------------------------------------------------------------------
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class CarSpec:
     """One car of a train definition (``[[train.cars]]``, the first car leading); each key
     is the :class:`railvib.vehicle.Car` quantity of the same name
@@ -298,7 +299,7 @@ class CarSpec:
     name: str | None = _car_key("name", "", "label of the car, e.g. 'motor'")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class TrainSpec:
     """Train: ``preset`` name or ``cars``; ``speed`` in m/s."""
 
@@ -309,7 +310,7 @@ class TrainSpec:
                                              "quantity of the same name (or give preset)", many=True)
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class RailSpec:
     """Rail values (None = from the preset / the railvib.track.Rail default)."""
 
@@ -328,7 +329,7 @@ class RailSpec:
                                        default_text="the preset's value, or 0")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class PadSpec:
     """Rail pad (or fastening) per rail seat (None = from the preset / railvib.track.RailPad)."""
 
@@ -337,14 +338,14 @@ class PadSpec:
     loss_factor: float | None = nonneg(doc="pad loss factor", default_text="the preset's value, or 0")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class SleeperSpec:
     """Sleeper per rail seat (None = from the preset)."""
 
     mass: float | None = _component_key("kg", "sleeper mass per rail seat (half a two-rail sleeper)")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class SupportSpec:
     """Support under the sleeper per rail seat (None = from the preset / railvib.track.Support)."""
 
@@ -354,7 +355,7 @@ class SupportSpec:
                               default_text="the preset's value, or 'ballast'")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class JointSpec:
     """A rail joint (railvib.roughness.RailJoint), position resolved."""
 
@@ -366,7 +367,7 @@ class JointSpec:
     shape: str = choice(_JOINT_SHAPES, default="cosine", doc="shape of the dip")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class TrackSpec:
     """Track: a preset with overrides, or the component tables from scratch."""
 
@@ -385,7 +386,7 @@ class TrackSpec:
                                     "a table", default_text="false")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class RoughnessSpec:
     """``preset`` or a table (``wavelength``, ``level``); seed; truncation."""
 
@@ -402,7 +403,7 @@ class RoughnessSpec:
     max_wavelength: float | None = positive("m", doc="longest wavelength kept (truncation)")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class LayerSpec:
     """One ground layer; the last is the half-space."""
 
@@ -417,7 +418,7 @@ class LayerSpec:
                              doc="material loss factor, in (0, 2] (the ground models need damping)")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class GroundSpec:
     """Ground: a model on the layers of a preset or of ``layers``."""
 
@@ -435,7 +436,7 @@ class GroundSpec:
                                                  "half-space (or give preset)", many=True)
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class ReceiverSpec:
     """A surface receiver at (x along the track, y across it), m (``[[receivers]]``)."""
 
@@ -453,7 +454,7 @@ RECEIVER_SET_FIELDS = {
 }
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class AnalysisSpec:
     """Analysis options: frequency range, time step, lengths, levels and criteria."""
 
@@ -491,7 +492,7 @@ class AnalysisSpec:
                                   doc="copies of the valid sleepers' forces after them (thesis 2.3.1)")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class OutputSpec:
     """What a run writes."""
 
@@ -507,7 +508,7 @@ class OutputSpec:
                           "'full' on the fine grid of the force spectra")
 
 
-@_spec
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """A validated scenario: plain data (names, numbers, tuples)."""
 
