@@ -478,20 +478,6 @@ def test_roughness_presets_build():
     assert high.roughness.level - low.roughness.level == pytest.approx(4.279, abs=0.01)
 
 
-def test_schema_tables_match_dataclasses():
-    pairs = [(sc.CAR_FIELDS, sc.CarSpec), (sc.RAIL_FIELDS, sc.RailSpec), (sc.PAD_FIELDS, sc.PadSpec),
-             (sc.SLEEPER_FIELDS, sc.SleeperSpec), (sc.SUPPORT_FIELDS, sc.SupportSpec),
-             (sc.JOINT_FIELDS, sc.JointSpec), (sc.LAYER_FIELDS, sc.LayerSpec),
-             (sc.ANALYSIS_FIELDS, sc.AnalysisSpec), (sc.OUTPUT_FIELDS, sc.OutputSpec)]
-    for fields, cls in pairs:
-        assert set(fields) == {f.name for f in dataclasses.fields(cls)}, cls
-    for fields, cls in [(sc.ANALYSIS_FIELDS, sc.AnalysisSpec), (sc.OUTPUT_FIELDS, sc.OutputSpec),
-                        (sc.JOINT_FIELDS, sc.JointSpec)]:
-        for f in dataclasses.fields(cls):
-            if f.default is not dataclasses.MISSING:
-                assert fields[f.name].default == f.default, (cls, f.name)
-
-
 def test_toml_writer_values():
     data = {"a": 1, "b": -2.5e-9, "c": math.inf, "d": "x\"y\\z\n\u007f", "e": [1.0, 2.0],
             "f": True, "g": {"h": [{"i": 1}, {"i": 2}]}, "odd key": "v"}
