@@ -1,4 +1,4 @@
-"""The railvib command line and the built-in example report (railvib.cli, railvib.report).
+"""The railvib command line and the built-in example report (railvib.cli, railvib.foundation_example).
 
 The report's numbers are checked against references independent of the code
 that wrote them: closed forms (rigid-mass wheel mobility 1/(omega M), contact
@@ -28,7 +28,7 @@ import railvib
 import railvib.presets
 import railvib.roughness
 import railvib.track
-from railvib import cli, report
+from railvib import cli, foundation_example as report
 from railvib.io import OUTPUT_MARKER
 
 EXPECTED_FILES = {

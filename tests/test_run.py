@@ -39,7 +39,7 @@ def test_run_writes_every_output(small_run):
         assert scenario.load_scenario(str(data["scenario_toml"])) == result.scenario
         np.testing.assert_allclose(data["band_levels"], result.response.band_levels)
     html = (out / "report.html").read_text()
-    assert "receiver_levels.png" in html and "[train]" in html and "WM-weighted (dB)" in html
+    assert "receiver_levels.png" in html and "[train]" in html and "Wm-weighted" in html
 
 
 def test_run_levels_are_consistent(small_run):

@@ -7,11 +7,11 @@ Usage::
     railvib example --out DIR [--speed 13.9] [--fmin 1] [--fmax 1000] [--wheel-load N]
     railvib presets [--show NAME]
     railvib check SCENARIO.toml | --preset NAME
-    railvib run SCENARIO.toml --out DIR
+    railvib run SCENARIO.toml --out DIR [--force] [--cache DIR] [--workers N] [--quiet]
     railvib run --preset NAME --out DIR
 
 Each subcommand parses its arguments and calls one library function (the
-``example`` subcommand calls :func:`railvib.report.foundation_example`); all
+``example`` subcommand calls :func:`railvib.foundation_example.foundation_example`); all
 physics and validation live in the library.  Errors in the input (bad values,
 an unusable output path) print one line ``railvib <command>: error: ...`` on
 stderr and exit with status 2; numerical failures (:class:`railvib.RailvibError`)
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import os
 import sys
 from pathlib import Path
@@ -38,12 +39,31 @@ EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
 
+#: The scenario reference (every key with its unit, default and range), generated from the schema.
+SCENARIO_REFERENCE = "docs/scenario-reference.md"
+
 
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose usage errors are one line on stderr (status 2)."""
 
     def error(self, message: str):  # noqa: D401 - argparse API
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+class _Formatter(argparse.HelpFormatter):
+    """Help text wrapped at spaces only, so that file names (``docs/scenario-reference.md``)
+    and option names stay whole."""
+
+    def _fill_text(self, text, width, indent):
+        import textwrap
+
+        return textwrap.fill(" ".join(text.split()), width, initial_indent=indent,
+                             subsequent_indent=indent, break_on_hyphens=False)
+
+    def _split_lines(self, text, width):
+        import textwrap
+
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
 
 
 def _version() -> str:
@@ -56,11 +76,20 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``railvib`` command (subcommands in ``command``)."""
     parser = _Parser(
         prog="railvib",
-        description="Ground-borne vibration from trains: frequency-domain track, wheel, contact "
-                    "and roughness models, and (in later versions) the hybrid method.",
+        description="Ground-borne vibration from trains by the hybrid method: a time-domain "
+                    "train/track simulation gives the sleeper forces, a ground model (layered "
+                    "half-space or 2.5D boundary elements) the transfer mobilities to each "
+                    "receiver, and the two give the receiver's third-octave levels against "
+                    "vibration criteria (ISO 2631-2, FTA, DIN 4150-2, VDV), written as tables, "
+                    "figures and an HTML + PDF report. Start with 'railvib presets' and "
+                    "'railvib run --preset soft_regular --out DIR'.",
+        epilog=f"Scenario files: every key, unit, default and range in {SCENARIO_REFERENCE} "
+               "(in the railvib source tree); the built-in scenarios: 'railvib presets --show NAME'.",
+        formatter_class=_Formatter,
     )
     parser.add_argument("--version", action="version", version=f"railvib {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub.add_parser = functools.partial(sub.add_parser, formatter_class=_Formatter)
 
     ex = sub.add_parser(
         "example",
@@ -73,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "existing DIR is replaced only if it is empty or a previous railvib report.",
     )
     ex.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
+    ex.add_argument("--force", action="store_true",
+                    help="replace DIR even if it is a non-empty folder railvib did not write")
     ex.add_argument("--speed", type=float, default=13.9, metavar="M_PER_S",
                     help="train speed, m/s (default: 13.9, as in the thesis)")
     ex.add_argument("--fmin", type=float, default=1.0, metavar="HZ",
@@ -116,14 +147,19 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulate the pass-by, couple the sleeper forces with the ground transfer "
                     "mobilities, evaluate the criteria and write DIR/ (CSV tables including "
                     "receivers.csv and bands_long.csv, results.npz, summary.json, PNG figures, "
-                    "report.html; passby.npz and the histories with [outputs] time_histories = "
-                    "true) atomically. 'railvib check' shows what a scenario resolves to; "
-                    "'railvib presets' lists the built-in scenarios.",
+                    "report.html and report.pdf; passby.npz and the histories with [outputs] "
+                    "time_histories = true) atomically. An existing DIR is replaced only if it is "
+                    "empty or a railvib output folder, unless --force. 'railvib check' shows what "
+                    f"a scenario resolves to; 'railvib presets' lists the built-in scenarios; "
+                    f"the scenario keys are in {SCENARIO_REFERENCE}.",
     )
     what = run.add_mutually_exclusive_group(required=True)
     what.add_argument("scenario", nargs="?", metavar="SCENARIO.toml", help="scenario file")
     what.add_argument("--preset", metavar="NAME", help="built-in scenario name")
     run.add_argument("--out", required=True, metavar="DIR", help="report folder to write")
+    run.add_argument("--force", action="store_true",
+                     help="replace DIR even if it is a non-empty folder railvib did not write "
+                          "(a railvib output folder is always replaced, atomically)")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--cache", metavar="CACHE_DIR",
                      help="folder caching ground transfer functions between runs (optional; "
@@ -146,7 +182,8 @@ def _run_scenario(args) -> int:
         cache = GroundCache(args.cache) if args.cache else None
     except (ValueError, OSError) as exc:
         raise ValueError(f"--cache {args.cache}: {_one_line(exc)}") from None
-    result = run.run_scenario(s, args.out, progress=not args.quiet, workers=args.workers, cache=cache)
+    result = run.run_scenario(s, args.out, progress=not args.quiet, workers=args.workers, cache=cache,
+                              force=args.force)
     levels = result.response.band_levels_passage
     if levels is None:
         levels = result.response.band_levels
@@ -187,10 +224,10 @@ def _run_presets(args) -> int:
 
 
 def _run_example(args) -> int:
-    from railvib import report
+    from railvib import foundation_example as report
 
     result = report.foundation_example(args.out, speed=args.speed, fmin=args.fmin,
-                                       fmax=args.fmax, wheel_load=args.wheel_load)
+                                       fmax=args.fmax, wheel_load=args.wheel_load, force=args.force)
     key = result.summary["results"]
 
     def fmt(value, unit, spec=".1f"):

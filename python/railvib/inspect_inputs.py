@@ -17,7 +17,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["resolved_inputs", "preset_parameters", "PRESET_KINDS"]
+__all__ = ["resolved_inputs", "resolved_sections", "preset_parameters", "PRESET_KINDS"]
 
 #: Units of the fields of the physical objects (railvib.track, railvib.vehicle,
 #: railvib.ground, railvib.roughness), SI.
@@ -188,8 +188,11 @@ def _derived(built) -> tuple[list[str], list[str]]:
     return lines, found
 
 
-def resolved_inputs(scenario) -> list[str]:
-    """The lines ``railvib check`` prints for a validated scenario (builds, does not simulate).
+def resolved_sections(scenario, built=None) -> list[tuple[str, list[str]]]:
+    """What :func:`resolved_inputs` prints, as ``(header, lines)`` per section
+    (``"[train]"``, ..., ``"derived:"``, ``"warnings:"``); the run report shows the
+    same as tables.  ``built``: the scenario built already
+    (:func:`railvib.scenario.build`), else it is built here (not simulated).
 
     Raises what :func:`railvib.scenario.build` raises for a scenario that cannot be built.
     """
@@ -197,32 +200,43 @@ def resolved_inputs(scenario) -> list[str]:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        built = sc.build(scenario)
+        if built is None:
+            built = sc.build(scenario)
         derived, found = _derived(built)
     s = scenario
-    lines = [f"scenario {s.name!r}" + (f": {s.description}" if s.description else ""), "",
-             "[train]", _line(1, "speed", s.train.speed, "m/s"),
+    train = [_line(1, "speed", s.train.speed, "m/s"),
              _line(1, "preset", s.train.preset) if s.train.preset else "  (cars given in the file)"]
-    lines += _train_lines(built.train)
-    lines += ["", "[track]" + (f" (preset {s.track.preset!r}, with the file's overrides if any)"
-                               if s.track.preset else "")]
-    lines += _track_lines(built.track)
-    lines.append("  joint: " + ("none" if built.joint is None else ""))
+    train += _train_lines(built.train)
+    track = _track_lines(built.track)
+    track.append("  joint: " + ("none" if built.joint is None else ""))
     if built.joint is not None:
-        lines += _object_lines(built.joint, 2)
-    lines += ["", "[roughness]" + (f" (preset {s.roughness.preset!r})" if s.roughness.preset else ""),
-              _line(1, "seed", s.roughness.seed)]
-    lines += _roughness_lines(built.roughness)
-    lines += ["", "[ground]" + (f" (preset {s.ground.preset!r})" if s.ground.preset else ""),
-              _line(1, "model", s.ground.model)]
-    lines += _ground_lines(sc._layered_ground(s.ground))
-    lines += ["", "[receivers]"]
-    lines += [f"  {r.name}: x = {r.x:g} m, y = {r.y:g} m" for r in s.receivers]
-    lines += ["", "[analysis]"] + _spec_lines(s.analysis, sc.ANALYSIS_FIELDS)
-    lines += ["", "[outputs]"] + _spec_lines(s.outputs, sc.OUTPUT_FIELDS)
-    lines += ["", "derived:"] + derived
+        track += _object_lines(built.joint, 2)
+    rough = [_line(1, "seed", s.roughness.seed)] + _roughness_lines(built.roughness)
+    ground = [_line(1, "model", s.ground.model)] + _ground_lines(sc._layered_ground(s.ground))
     texts = [str(w.message) for w in caught] + found
-    lines += ["", "warnings:"] + ([f"  - {t}" for t in texts] if texts else ["  (none)"])
+    return [
+        ("[train]", train),
+        ("[track]" + (f" (preset {s.track.preset!r}, with the file's overrides if any)"
+                      if s.track.preset else ""), track),
+        ("[roughness]" + (f" (preset {s.roughness.preset!r})" if s.roughness.preset else ""), rough),
+        ("[ground]" + (f" (preset {s.ground.preset!r})" if s.ground.preset else ""), ground),
+        ("[receivers]", [f"  {r.name}: x = {r.x:g} m, y = {r.y:g} m" for r in s.receivers]),
+        ("[analysis]", _spec_lines(s.analysis, sc.ANALYSIS_FIELDS)),
+        ("[outputs]", _spec_lines(s.outputs, sc.OUTPUT_FIELDS)),
+        ("derived:", derived),
+        ("warnings:", [f"  - {t}" for t in texts] if texts else ["  (none)"]),
+    ]
+
+
+def resolved_inputs(scenario) -> list[str]:
+    """The lines ``railvib check`` prints for a validated scenario (builds, does not simulate).
+
+    Raises what :func:`railvib.scenario.build` raises for a scenario that cannot be built.
+    """
+    s = scenario
+    lines = [f"scenario {s.name!r}" + (f": {s.description}" if s.description else "")]
+    for header, body in resolved_sections(scenario):
+        lines += ["", header] + body
     return lines
 
 

@@ -7,8 +7,9 @@ folder or the new one, never a half-written one.  Every folder railvib writes
 holds a small marker file, :data:`OUTPUT_MARKER`; an existing folder is
 replaced only if it is empty or is itself a railvib output (it has the marker,
 or, written by an older railvib, a ``summary.json`` with ``"generator":
-"railvib report"``).  The working directory, its ancestors and the home
-directory are never accepted as an output folder.
+"railvib report"``), or when the caller forces it (``--force``).  The
+working directory, its ancestors and the home directory are never accepted as
+an output folder, forced or not.
 
 The temporary folder's marker names the process writing it (PID, its start
 time and the host), so that a later run can tell the folder of a killed run
@@ -130,7 +131,10 @@ def _protected(out: Path) -> str | None:
     return None
 
 
-def _check_target(out: Path) -> None:
+def _check_target(out: Path, *, force: bool = False) -> None:
+    """Refuse an output folder railvib may not write (ValueError): a protected
+    folder (:func:`_protected`, even with ``force``), a file, or an existing
+    non-empty folder railvib did not write (unless ``force``)."""
     if out.name in ("", ".", ".."):
         raise ValueError(f"out_dir = {str(out)!r}: must name a folder to create")
     reason = _protected(out)
@@ -141,9 +145,10 @@ def _check_target(out: Path) -> None:
         if not out.is_dir() or out.is_symlink():
             raise ValueError(f"out_dir = {str(out)!r}: exists and is not a folder")
         entries = list(out.iterdir())
-        if entries and not _is_report(out):
+        if entries and not force and not _is_report(out):
             raise ValueError(f"out_dir = {str(out)!r}: exists, is not empty and is not a railvib "
-                             "report (refusing to replace it); choose a new folder")
+                             "report (refusing to replace it); choose a new folder, or "
+                             "--force to replace it")
         return
     ancestor = out.parent
     while not ancestor.exists() and ancestor != ancestor.parent:
@@ -271,7 +276,7 @@ def write_json(path, data) -> None:
 
 
 @contextlib.contextmanager
-def atomic_folder(out_dir):
+def atomic_folder(out_dir, *, force: bool = False):
     """Context manager yielding a temporary folder that becomes ``out_dir`` on success.
 
     Missing parents are created; on any exception (including KeyboardInterrupt)
@@ -279,10 +284,11 @@ def atomic_folder(out_dir):
     folder holds :data:`OUTPUT_MARKER` from the start (it names this process,
     so that :func:`remove_stale_temp_folders` of a later run can remove the
     folder should this process be killed); temporary folders of killed runs
-    writing the same ``out_dir`` are removed first.
+    writing the same ``out_dir`` are removed first.  ``force``: replace an
+    existing non-empty folder railvib did not write (see :func:`_check_target`).
     """
     out = _out_path(out_dir)
-    _check_target(out)
+    _check_target(out, force=force)
     out.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temp_folders(out)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))

@@ -72,9 +72,18 @@ def _frequency(name: str, f) -> np.ndarray:
     return f
 
 
+def _plain_log_ticks(axis) -> None:
+    """Label a logarithmic axis with plain numbers (4, 10, 63), not 4x10^0."""
+    from matplotlib import ticker
+
+    axis.set_major_formatter(ticker.LogFormatter(labelOnlyBase=False))
+    axis.set_minor_formatter(ticker.LogFormatter(labelOnlyBase=False, minor_thresholds=(1.2, 0.4)))
+
+
 def _style_frequency_axis(ax, f) -> None:
     ax.set_xscale("log")
     ax.set_xlim(f[0], f[-1])
+    _plain_log_ticks(ax.xaxis)
     ax.grid(True, which="major", alpha=0.5)
     ax.grid(True, which="minor", alpha=0.15)
 

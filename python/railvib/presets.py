@@ -9,12 +9,35 @@ from __future__ import annotations
 import math
 
 from railvib.track import Rail, RailPad, Sleeper, Support, Track
-from railvib.vehicle import convurt_wheel, convurt_wheelset
+from railvib.vehicle import GRAVITY, convurt_wheel, convurt_wheelset
 
-__all__ = ["convurt_rail", "convurt_track", "convurt_wheel", "convurt_wheelset", "ground"]
+__all__ = ["convurt_rail", "convurt_track", "convurt_wheel", "convurt_wheelset", "ground",
+           "convurt_static_wheel_load"]
 
 #: Sleeper spacing used in the thesis FE model, m (nominal on site: 0.95 m).
 CONVURT_MODEL_SLEEPER_SPACING = 1.016
+
+#: Thesis appendix A, 1972-stock motor car: tare (body) mass and the mass of one
+#: bogie (wheelsets included), kg; two bogies, four wheelsets, eight wheels.
+CONVURT_MOTOR_CAR_BODY_MASS = 15330.0
+CONVURT_MOTOR_CAR_BOGIE_MASS = 6690.0
+
+#: Transverse radius of the bullhead rail head crown used for the contact, m (12 in).
+CONVURT_RAIL_HEAD_RADIUS = 0.3048
+
+
+def convurt_static_wheel_load() -> float:
+    """Static load of one wheel of the 1972-stock motor car on the rail, N.
+
+    Thesis appendix A: tare mass 15330 kg, bogie mass 6690 kg, wheelset 1210 kg.
+    Assumption: the tare mass is that of the car body and each of the two bogies
+    (with its two wheelsets) weighs 6690 kg, so the car weighs
+    15330 + 2 x 6690 = 28710 kg (consistent with the ~28 t of a real 1972-stock
+    driving motor car), shared equally by its 8 wheels:
+    28710 x 9.80665 / 8 = 35.2 kN.  No passengers.
+    """
+    car_mass = CONVURT_MOTOR_CAR_BODY_MASS + 2.0 * CONVURT_MOTOR_CAR_BOGIE_MASS
+    return car_mass * GRAVITY / 8.0
 
 
 def convurt_rail() -> Rail:

@@ -8,52 +8,24 @@
 3. couple the sleeper forces with the ground mobilities at each receiver
    (:func:`railvib.hybrid.receiver_response`);
 4. evaluate the criteria the scenario asks for (:func:`evaluate_criteria`);
-5. write the report folder atomically (:func:`write_run_report`).
+5. write the report folder atomically (:func:`railvib.report.write_run_report`:
+   the files it writes are listed there).
 
-Files written to DIR:
-
-- ``receiver_levels.csv``: third-octave r.m.s. velocity levels per receiver
-  (dB re the scenario's reference) and acceleration levels (dB re 1e-6
-  m/s^2), over the averaging time T and, if normalised, over the passage
-  time t_v (thesis ch. 5; a standing train, speed 0, has no t_v: its levels
-  are over T only, here and in results.npz and summary.json);
-- ``receiver_psd.csv``: narrow-band velocity PSD per receiver, (m/s)^2/Hz,
-  on the grid ``[outputs] spectra`` asks for (``"ground"``, the default: the
-  frequencies the ground was evaluated at; ``"full"``: the fine grid of the
-  force spectra; ``"bands"``: not written);
-- ``criteria.csv``: the criterion curves in the same bands;
-- ``receivers.csv``: one row per receiver: name, x, y, the overall levels of
-  ``summary.json`` (unweighted, Wm- and KB-weighted, acceleration), the band
-  of maximum and per criterion its value, limit, margin and worst band;
-- ``bands_long.csv``: the band levels in long form, one row per receiver,
-  band and basis (``over_T``, ``passage``), velocity and acceleration level;
-- ``results.npz`` (compressed): one self-describing data file: every array
-  above, the transfer mobility from the sleeper nearest each receiver (an
-  index into ``loaded_sleeper_positions``, the sleepers that load the ground:
-  with force copies more than were simulated) on the same grid as the PSD,
-  the simulated sleeper positions, the scenario as TOML text, and the railvib
-  version (``numpy.load``); with ``[outputs] time_histories = true`` also the
-  receiver velocity histories (``time``, ``velocity``) and the sleeper forces
-  (``sleeper_time``, ``sleeper_force``);
-- ``passby.npz``: only with ``time_histories = true``: the pass-by,
-  losslessly (:meth:`railvib.timedomain.PassBy.load`);
-- ``summary.json``: per receiver the overall levels (unweighted, Wm- and
-  KB-weighted velocity, acceleration), the band of maximum and the criteria
-  margins (positive = the criterion is exceeded by that many dB);
-- PNG figures: ``sleeper_forces.png`` (time history and third-octave spectrum
-  of the sleeper forces), ``ground_mobility.png`` (transfer mobility from the
-  sleeper nearest each receiver), ``receiver_levels.png`` (third-octave levels
-  against the criterion curve, as thesis figs. 5.1-5.10);
-- ``report.html``: the figures, the summary table and the inputs in one page.
+The warnings the run raises (a record shorter than the train's passage, an
+under-resolved boundary-element mesh, ...) are kept in
+:attr:`ScenarioRun.warnings` (and still shown as usual), the caveats of the
+method (a ground evaluated on a coarser grid and interpolated) in
+:attr:`ScenarioRun.caveats`, and what the ground cache had in
+:attr:`ScenarioRun.ground_cache`: the report shows all three at its top.
 """
 
 from __future__ import annotations
 
-import html
-import json
+import contextlib
 import sys
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -61,7 +33,7 @@ import numpy as np
 from railvib import criteria as crit
 from railvib._progress import ProgressLine
 from railvib import hybrid, spectra
-from railvib.io import REPORT_GENERATOR, _check_target, _out_path, atomic_folder, write_csv, write_json
+from railvib.io import _check_target, _out_path
 from railvib.io import remove_stale_temp_folders
 
 __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report"]
@@ -77,6 +49,14 @@ class ScenarioRun:
     response: hybrid.ReceiverResponse
     criteria: dict
     stage_seconds: dict
+    #: The warnings railvib raised during the run, one text each, in order.
+    warnings: tuple = ()
+    #: Caveats of the method in this run (e.g. the ground interpolated between
+    #: the frequencies it was evaluated at), one text each.
+    caveats: tuple = ()
+    #: What the ground cache had: ``{"used": bool, "hit": bool, "directory": str or
+    #: None, "entries": [paths]}`` (``used`` False: the run had no cache).
+    ground_cache: dict = field(default_factory=lambda: {"used": False})
 
 
 def _stage(progress, message: str) -> None:
@@ -218,8 +198,78 @@ def _stoppable_pool(n: int, context):
     return pool_block()
 
 
+class _CacheLookups:
+    """A :class:`railvib.hybrid.GroundCache` seen through: every ``get`` of the run
+    is recorded (key, found) so that the report can say what the cache had."""
+
+    def __init__(self, cache: hybrid.GroundCache):
+        self._cache = cache
+        self.lookups: list[tuple[str, bool]] = []
+
+    def __getattr__(self, name):
+        return getattr(self._cache, name)
+
+    def get(self, key: str, shape: tuple | None = None):
+        value = self._cache.get(key, shape=shape)
+        self.lookups.append((key, value is not None))
+        return value
+
+    def said(self) -> dict:
+        """``ScenarioRun.ground_cache``: whether every ground lookup was found, and where."""
+        directory = self._cache.directory
+        paths = [str(self._cache.path(k)) for k, _ in self.lookups] if directory is not None else []
+        return {"used": True, "hit": bool(self.lookups) and all(found for _, found in self.lookups),
+                "lookups": len(self.lookups), "found": sum(found for _, found in self.lookups),
+                "directory": None if directory is None else str(directory), "entries": paths}
+
+
+@contextlib.contextmanager
+def _recorded_warnings():
+    """Collect the warnings railvib raises inside the block (a list of texts,
+    yielded) and pass every warning on to the filters outside as usual."""
+    import railvib
+
+    package = str(Path(railvib.__file__).resolve().parent)
+    texts: list[str] = []
+    caught: list = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            yield texts
+    finally:
+        for w in caught:
+            from_railvib = str(Path(w.filename).resolve()).startswith(package)
+            # numpy's floating-point notes ("divide by zero encountered in ...") say
+            # nothing to the reader of a report: the results are checked finite.
+            if from_railvib and not issubclass(w.category, DeprecationWarning) \
+                    and "encountered in" not in str(w.message):
+                text = " ".join(str(w.message).split())
+                if text not in texts:
+                    texts.append(text)
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+
+
+def _ground_grid_caveat(built, response: hybrid.ReceiverResponse) -> str | None:
+    """The caveat of a ground evaluated on a coarser grid than the force spectra
+    (:func:`railvib.hybrid.ground_frequency_grid`), or None when it was evaluated
+    at every analysis frequency."""
+    r = response
+    f = r.frequency
+    dist = np.hypot(r.receivers[:, None, 0] - r.sleeper_positions[None, :], r.receivers[:, None, 1])
+    slowest = getattr(built.ground, "slowest_wave_speed", None)
+    grid = hybrid.ground_frequency_grid(f, float(np.max(dist)), slowest, r.inputs.get("ground_frequency_step"))
+    if grid is None:
+        return None
+    return (f"the ground was evaluated at {grid.size} frequencies (step {grid[1] - grid[0]:.3g} Hz) and "
+            f"interpolated in log-magnitude and unwrapped phase to the {f.size} lines of the force spectra "
+            f"(step {f[1] - f[0]:.3g} Hz); the step keeps the interpolation error below 0.2 % for the "
+            f"farthest sleeper ({float(np.max(dist)):.3g} m"
+            + (f", slowest wave {slowest:.4g} m/s)" if slowest else ")"))
+
+
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,
-                 workers: int | None = None, cache: hybrid.GroundCache | None = None) -> ScenarioRun:
+                 workers: int | None = None, cache: hybrid.GroundCache | None = None,
+                 force: bool = False) -> ScenarioRun:
     """Run a scenario (a :class:`railvib.scenario.Scenario`) and write its report to ``out_dir``.
 
     ``out_dir=None`` runs without writing.  The output folder is checked before
@@ -227,6 +277,9 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     processes for the ground evaluation (default: one per core; 1 = serial).
     ``cache``: a :class:`railvib.hybrid.GroundCache` shared between runs (the
     regular and joint cases of one ground reuse the same transfer functions).
+    ``force``: replace an existing non-empty ``out_dir`` even if railvib did not
+    write it (without, such a folder is refused; a railvib output folder is
+    always replaced, atomically).
     """
     from railvib import scenario as sc
     from railvib import timedomain
@@ -234,435 +287,59 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     if not isinstance(scenario, sc.Scenario):
         raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario")
     if out_dir is not None:
-        _check_target(_out_path(out_dir))
+        _check_target(_out_path(out_dir), force=force)
         remove_stale_temp_folders(out_dir)
     stages = {}
     t0 = time.perf_counter()
-    built = sc.build(scenario)
-    a = scenario.analysis
-    _stage(progress, f"scenario '{scenario.name}': {built.train.length:.1f} m train at "
-                     f"{built.speed:g} m/s, {len(built.receiver_xy)} receivers")
-    _stage(progress, "time-domain pass-by ...")
-    t1 = time.perf_counter()
-    passby = timedomain.simulate(**built.simulate_kwargs(), progress=progress, max_frequency=a.fmax)
-    stages["time_domain"] = time.perf_counter() - t1
-    _stage(progress, f"pass-by done in {stages['time_domain']:.1f} s; ground transfer functions "
-                     f"and coupling ...")
-    t1 = time.perf_counter()
-    ground_options = {"load_radius": a.disc_radius} if a.disc_radius else None
-    duration = a.record_duration
-    if duration is not None and duration < hybrid.copied_record_duration(
-            passby, built.speed, a.force_copies_before, a.force_copies_after):
-        duration = None  # the simulated record (with its copies) is already longer than asked
-    # A ground that uses every core itself (the 2.5D BE solver) runs in this process.
-    with _ground_executor(1 if built.ground.evaluates_in_parallel else workers) as pool:
-        response = hybrid.receiver_response(
-            passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
-            reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
-            duration=duration, ground_options=ground_options, executor=pool,
-            progress=_ground_progress() if progress else None, cache=cache,
-            force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
-    stages["ground_and_coupling"] = time.perf_counter() - t1
-    criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,
-                                 iso2631_axis=a.iso2631_axis,
-                                 iso2631_multiplying_factor=a.iso2631_multiplying_factor,
-                                 fta_category=a.fta_category, fta_events=a.fta_events)
+    watched = _CacheLookups(cache) if cache is not None else None
+    with _recorded_warnings() as warned:
+        built = sc.build(scenario)
+        a = scenario.analysis
+        _stage(progress, f"scenario '{scenario.name}': {built.train.length:.1f} m train at "
+                         f"{built.speed:g} m/s, {len(built.receiver_xy)} receivers")
+        _stage(progress, "time-domain pass-by ...")
+        t1 = time.perf_counter()
+        passby = timedomain.simulate(**built.simulate_kwargs(), progress=progress, max_frequency=a.fmax)
+        stages["time_domain"] = time.perf_counter() - t1
+        _stage(progress, f"pass-by done in {stages['time_domain']:.1f} s; ground transfer functions "
+                         f"and coupling ...")
+        t1 = time.perf_counter()
+        ground_options = {"load_radius": a.disc_radius} if a.disc_radius else None
+        duration = a.record_duration
+        if duration is not None and duration < hybrid.copied_record_duration(
+                passby, built.speed, a.force_copies_before, a.force_copies_after):
+            duration = None  # the simulated record (with its copies) is already longer than asked
+        # A ground that uses every core itself (the 2.5D BE solver) runs in this process.
+        with _ground_executor(1 if built.ground.evaluates_in_parallel else workers) as pool:
+            response = hybrid.receiver_response(
+                passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
+                reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
+                duration=duration, ground_options=ground_options, executor=pool,
+                progress=_ground_progress() if progress else None, cache=watched,
+                force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
+        stages["ground_and_coupling"] = time.perf_counter() - t1
+        criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,
+                                     iso2631_axis=a.iso2631_axis,
+                                     iso2631_multiplying_factor=a.iso2631_multiplying_factor,
+                                     fta_category=a.fta_category, fta_events=a.fta_events)
+    caveat = _ground_grid_caveat(built, response)
     run = ScenarioRun(scenario=scenario, built=built, passby=passby, response=response,
-                      criteria=criteria, stage_seconds=stages)
+                      criteria=criteria, stage_seconds=stages, warnings=tuple(warned),
+                      caveats=(caveat,) if caveat else (),
+                      ground_cache=watched.said() if watched is not None else {"used": False})
     if out_dir is not None:
         _stage(progress, f"writing {out_dir} ...")
         t1 = time.perf_counter()
-        write_run_report(run, out_dir)
+        write_run_report(run, out_dir, force=force)
         stages["report"] = time.perf_counter() - t1
     stages["total"] = time.perf_counter() - t0
     _stage(progress, f"done in {stages['total']:.1f} s")
     return run
 
 
-def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str, bool]:
-    """The band levels the criteria judge, their basis in words, and whether it is t_v."""
-    r = run.response
-    if run.scenario.analysis.passage_normalisation and r.band_levels_passage is not None:
-        return r.band_levels_passage, "normalised to the passage time t_v", True
-    if r.passage_time is None:  # a standing train: no passage-time levels at all
-        return r.band_levels, "averaged over T (a standing train has no passage time t_v)", False
-    return r.band_levels, "averaged over T", False
+def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
+    """Write the report folder of a scenario run atomically; returns its path
+    (:func:`railvib.report.write_run_report`, where the files are listed)."""
+    from railvib import report
 
-
-#: Weightings of the overall weighted levels in summary.json
-#: (:meth:`railvib.hybrid.ReceiverResponse.weighted_overall_levels`).
-WEIGHTED_OVERALL = {"wm": "ISO 2631-2:2003 buildings", "kb": "DIN 4150-2 KB"}
-
-
-def _summary(run: ScenarioRun) -> dict:
-    import railvib
-
-    r = run.response
-    levels, basis, passage = _judged_levels(run)
-    weighted = {w: r.weighted_overall_levels(w, passage=passage) for w in WEIGHTED_OVERALL}
-    acceleration = r.band_acceleration_levels(passage=passage)
-    receivers = []
-    for i, name in enumerate(run.built.receiver_names):
-        with np.errstate(divide="ignore"):
-            overall = 10 * np.log10(np.sum(10 ** (levels[i] / 10)))
-            overall_acceleration = 10 * np.log10(np.sum(10 ** (acceleration[i] / 10)))
-        entry = {
-            "name": name, "x_m": r.receivers[i, 0], "y_m": r.receivers[i, 1],
-            "overall_level_db": overall,
-            "overall_weighted_level_db": {w: weighted[w][i] for w in WEIGHTED_OVERALL},
-            "overall_acceleration_level_db": overall_acceleration,
-            "band_of_maximum_hz": r.bands.nominal[int(np.argmax(levels[i]))],
-            "maximum_band_level_db": float(np.max(levels[i])),
-            "criteria": {},
-        }
-        for cname, c in run.criteria.items():
-            item = {}
-            if c.get("values") is not None:
-                item["value"] = c["values"][i]
-            if c.get("margins_db") is not None:
-                item["margin_db"] = c["margins_db"][i]
-            if c.get("worst_band_hz") is not None:
-                item["worst_band_hz"] = c["worst_band_hz"][i]
-            if c.get("limit") is not None:
-                item["limit"] = c["limit"]
-            entry["criteria"][cname] = item
-        receivers.append(entry)
-    return {
-        "generator": REPORT_GENERATOR,
-        "scenario": run.scenario.name,
-        "railvib_version": railvib.__version__,
-        "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "levels": {"quantity": "third-octave r.m.s. vertical velocity", "basis": basis,
-                   "reference_m_per_s": r.reference, "averaging_time_s": r.duration,
-                   **({"passage_time_s": r.passage_time} if r.passage_time else {}),
-                   "weighted": "overall velocity level with the frequency weighting: "
-                               + ", ".join(f"{w} ({WEIGHTED_OVERALL[w]})" for w in WEIGHTED_OVERALL),
-                   "acceleration_reference_m_per_s2": spectra.ACCELERATION_REF},
-        "criteria": {k: c["description"] for k, c in run.criteria.items()},
-        "receivers": receivers,
-        "stage_seconds": run.stage_seconds,
-        "inputs_toml": run.scenario.to_toml(),
-    }
-
-
-def write_run_report(run: ScenarioRun, out_dir) -> Path:
-    """Write the report folder of a scenario run atomically (see the module doc); returns its path."""
-    if not isinstance(run, ScenarioRun):
-        raise ValueError(f"run = {run!r}: must be a ScenarioRun")
-    out = _out_path(out_dir)
-    r = run.response
-    names = run.built.receiver_names
-    levels, basis, _ = _judged_levels(run)
-    ref_label = f"dB re {r.reference:g} m/s"
-    outputs = run.scenario.outputs
-    nearest = _nearest_sleepers(run)
-    narrow = _narrow_band(run, nearest, outputs.spectra)
-    summary = _summary(run)
-    with atomic_folder(out) as tmp:
-        b = r.bands
-        band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
-                     ("upper_edge", "Hz", b.upper)]
-        if outputs.csv:
-            acc_label = f"dB re {spectra.ACCELERATION_REF:g} m/s^2"
-            acceleration = [("over_T", r.band_acceleration_levels())]
-            if r.passage_time:
-                acceleration.append(("passage", r.band_acceleration_levels(passage=True)))
-            write_csv(tmp / "receiver_levels.csv", band_cols + [
-                (f"{n}_{suffix}", ref_label, lv[i])
-                for suffix, lv in (("over_T", r.band_levels), ("passage", r.band_levels_passage))
-                if lv is not None for i, n in enumerate(names)] + [
-                (f"{n}_acceleration_{suffix}", acc_label, lv[i])
-                for suffix, lv in acceleration for i, n in enumerate(names)])
-            if narrow is not None:
-                write_csv(tmp / "receiver_psd.csv", [("frequency", "Hz", narrow["frequency"])] + [
-                    (n, "(m/s)^2/Hz", narrow["psd"][i]) for i, n in enumerate(names)])
-            write_csv(tmp / "receivers.csv", _receiver_table(summary, ref_label))
-            write_csv(tmp / "bands_long.csv", _bands_long(run, ref_label))
-            crit_cols = [(k, ref_label, c["curve_db"]) for k, c in run.criteria.items() if "curve_db" in c]
-            if crit_cols:
-                write_csv(tmp / "criteria.csv", band_cols + crit_cols)
-        if outputs.data == "npz":
-            arrays = {}
-            if narrow is not None:
-                arrays.update(frequency=narrow["frequency"], psd=narrow["psd"],
-                              nearest_sleeper_mobility=narrow["mobility"])
-            if outputs.time_histories:
-                arrays.update(time=r.time, velocity=r.velocity, sleeper_time=run.passby.time,
-                              sleeper_force=run.passby.sleeper_force_total)
-            np.savez_compressed(
-                tmp / "results.npz", receivers=r.receivers,
-                band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
-                band_levels=r.band_levels,
-                # Only for a moving train: a standing one has no passage time t_v.
-                **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),
-                # The full (receiver, sleeper, frequency) mobility array is large (a
-                # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
-                nearest_sleeper=nearest, loaded_sleeper_positions=r.sleeper_positions,
-                sleeper_positions=run.passby.sleeper_positions,
-                receiver_names=np.array(names), scenario_toml=np.array(run.scenario.to_toml()),
-                metadata=np.array(json.dumps({"reference": r.reference, "duration": r.duration,
-                                              "passage_time": r.passage_time, "levels_basis": basis,
-                                              "spectra": outputs.spectra,
-                                              "time_histories": outputs.time_histories, **r.inputs})),
-                **arrays)
-            if outputs.time_histories:
-                run.passby.save(tmp / "passby.npz")
-        if outputs.data == "netcdf":
-            write_netcdf(tmp / "results.nc", run, nearest, narrow, summary)
-        if outputs.figures:
-            _write_figures(run, tmp, levels, basis, ref_label)
-        write_json(tmp / "summary.json", summary)
-        (tmp / "scenario.toml").write_text(run.scenario.to_toml(), encoding="utf-8")
-        if outputs.report:
-            (tmp / "report.html").write_text(_html(summary, figures=outputs.figures), encoding="utf-8")
-    return out
-
-
-#: Units of the criteria values in summary.json and receivers.csv (see evaluate_criteria).
-CRITERION_VALUE_UNITS = {"fta": "VdB re 1 micro-inch/s", "iso2631_wm": "m/s^2", "din4150": "m/s",
-                         "vdv": "m/s^1.75"}
-
-
-def _receiver_table(summary: dict, ref_label: str) -> list:
-    """Columns of ``receivers.csv``: one row per receiver (name, position, overall
-    and weighted levels, band of maximum, and per criterion its value, limit,
-    margin and worst band where it has them), the values of ``summary.json``."""
-    recs = summary["receivers"]
-    acc_label = f"dB re {spectra.ACCELERATION_REF:g} m/s^2"
-    cols = [("receiver", "", [r["name"] for r in recs]), ("x", "m", [r["x_m"] for r in recs]),
-            ("y", "m", [r["y_m"] for r in recs]),
-            ("overall_level", ref_label, [r["overall_level_db"] for r in recs])]
-    cols += [(f"overall_{w}_weighted_level", ref_label, [r["overall_weighted_level_db"][w] for r in recs])
-             for w in WEIGHTED_OVERALL]
-    cols += [("overall_acceleration_level", acc_label, [r["overall_acceleration_level_db"] for r in recs]),
-             ("band_of_maximum", "Hz", [r["band_of_maximum_hz"] for r in recs]),
-             ("maximum_band_level", ref_label, [r["maximum_band_level_db"] for r in recs])]
-    for cname, item in recs[0]["criteria"].items():
-        unit = CRITERION_VALUE_UNITS.get(cname, "")
-        for key, suffix, u in (("value", "value", unit), ("limit", "limit", unit),
-                               ("margin_db", "margin", "dB"), ("worst_band_hz", "worst_band", "Hz")):
-            if key in item:
-                cols.append((f"{cname}_{suffix}", u, [r["criteria"][cname][key] for r in recs]))
-    return cols
-
-
-def _bands_long(run: ScenarioRun, ref_label: str) -> list:
-    """Columns of ``bands_long.csv``: the third-octave levels in long form, one row
-    per (receiver, band, basis), velocity and acceleration level side by side."""
-    r = run.response
-    b = r.bands
-    bases = [("over_T", r.band_levels, r.band_acceleration_levels())]
-    if r.band_levels_passage is not None:
-        bases.append(("passage", r.band_levels_passage, r.band_acceleration_levels(passage=True)))
-    rows = [(name, i, basis, j, vel[i, j], acc[i, j])
-            for i, name in enumerate(run.built.receiver_names)
-            for basis, vel, acc in bases for j in range(b.nominal.size)]
-    idx = np.array([row[1] for row in rows])
-    band = np.array([row[3] for row in rows])
-    return [("receiver", "", [row[0] for row in rows]), ("x", "m", r.receivers[idx, 0]),
-            ("y", "m", r.receivers[idx, 1]), ("band_nominal", "Hz", b.nominal[band]),
-            ("band_lower", "Hz", b.lower[band]), ("band_upper", "Hz", b.upper[band]),
-            ("basis", "", [row[2] for row in rows]),
-            ("velocity_level", ref_label, [row[4] for row in rows]),
-            ("acceleration_level", f"dB re {spectra.ACCELERATION_REF:g} m/s^2", [row[5] for row in rows])]
-
-
-def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | None, summary: dict) -> None:
-    """The results as a self-describing netCDF-3 file (CF-style attributes), readable
-    without railvib (``xarray.open_dataset(path)``, ``scipy.io.netcdf_file``).
-
-    Dimensions ``receiver``, ``band``, ``basis`` (0: over T, 1: normalised to
-    t_v), ``frequency`` (the grid of ``[outputs] spectra``), ``loaded_sleeper``,
-    and with ``time_histories`` ``time``; every variable has ``units`` and
-    ``long_name``.  netCDF-3 has no complex numbers: the mobility is stored as
-    ``nearest_sleeper_mobility_real`` and ``_imag``.  Names are character
-    arrays (dimension ``name_length``).  Global attributes: ``Conventions``,
-    ``title``, ``source`` (railvib version), ``history``, ``scenario_toml``,
-    ``levels_reference_m_per_s``, ``averaging_time_s``, ``passage_time_s``.
-    """
-    from scipy.io import netcdf_file
-
-    r = run.response
-    b = r.bands
-    names = list(run.built.receiver_names)
-    width = max(len(n.encode("utf-8")) for n in names)
-    ref = f"dB re {r.reference:g} m/s"
-    passage = r.band_levels_passage if r.band_levels_passage is not None else np.full_like(r.band_levels, np.nan)
-    with netcdf_file(path, "w", version=2) as nc:
-        nc.Conventions = "CF-1.8"
-        nc.title = f"railvib scenario {run.scenario.name}: ground-borne vibration at the receivers"
-        nc.source = f"railvib {summary['railvib_version']}"
-        nc.history = f"{summary['created_utc']} written by railvib run"
-        nc.scenario_toml = run.scenario.to_toml()
-        nc.levels_reference_m_per_s = r.reference
-        nc.averaging_time_s = r.duration
-        nc.passage_time_s = r.passage_time if r.passage_time else np.nan
-        dims = {"receiver": len(names), "name_length": width, "band": b.nominal.size, "basis": 2,
-                "loaded_sleeper": r.sleeper_positions.size}
-        if narrow is not None:
-            dims["frequency"] = narrow["frequency"].size
-        if run.scenario.outputs.time_histories:
-            dims["time"] = r.time.size
-        for dim, size in dims.items():
-            nc.createDimension(dim, size)
-
-        def var(name, data, dimensions, units, long_name, dtype="d", **attrs):
-            v = nc.createVariable(name, dtype, dimensions)
-            v[:] = data
-            v.units = units
-            v.long_name = long_name
-            for key, value in attrs.items():
-                setattr(v, key, value)
-
-        chars = np.zeros((len(names), width), dtype="S1")
-        for i, n in enumerate(names):
-            raw = n.encode("utf-8")
-            chars[i, :len(raw)] = np.frombuffer(raw, dtype="S1")
-        var("receiver_name", chars, ("receiver", "name_length"), "1", "receiver name", dtype="c",
-            cf_role="timeseries_id")
-        var("x", r.receivers[:, 0], ("receiver",), "m", "receiver position along the track")
-        var("y", r.receivers[:, 1], ("receiver",), "m", "receiver distance from the track centre line")
-        var("band", b.nominal, ("band",), "Hz", "third-octave band, nominal centre frequency")
-        var("band_centre", b.centre, ("band",), "Hz", "third-octave band, exact centre frequency")
-        var("band_lower", b.lower, ("band",), "Hz", "third-octave band, lower edge")
-        var("band_upper", b.upper, ("band",), "Hz", "third-octave band, upper edge")
-        var("basis", np.array([0, 1]), ("basis",), "1", "averaging basis of the levels", dtype="i",
-            flag_values=np.array([0, 1], dtype="i"), flag_meanings="over_T normalised_to_passage_time")
-        levels = np.where(np.isfinite(np.stack([r.band_levels, passage], axis=1)),
-                          np.stack([r.band_levels, passage], axis=1), np.nan)
-        var("velocity_level", levels, ("receiver", "basis", "band"), ref,
-            "third-octave r.m.s. vertical velocity level", _FillValue=np.nan)
-        acc = [r.band_acceleration_levels()]
-        acc.append(r.band_acceleration_levels(passage=True) if r.passage_time else np.full_like(acc[0], np.nan))
-        acc = np.stack(acc, axis=1)
-        var("acceleration_level", np.where(np.isfinite(acc), acc, np.nan), ("receiver", "basis", "band"),
-            f"dB re {spectra.ACCELERATION_REF:g} m/s^2", "third-octave r.m.s. vertical acceleration level",
-            _FillValue=np.nan)
-        var("loaded_sleeper_position", r.sleeper_positions, ("loaded_sleeper",), "m",
-            "position along the track of the sleepers that load the ground")
-        var("nearest_sleeper", nearest, ("receiver",), "1",
-            "index (loaded_sleeper) of the sleeper nearest the receiver", dtype="i")
-        if narrow is not None:
-            var("frequency", narrow["frequency"], ("frequency",), "Hz", "frequency")
-            var("velocity_psd", narrow["psd"], ("receiver", "frequency"), "m2 s-2 Hz-1",
-                "one-sided vertical velocity power spectral density over T")
-            var("nearest_sleeper_mobility_real", narrow["mobility"].real, ("receiver", "frequency"),
-                "m s-1 N-1", "transfer mobility from the nearest sleeper, real part")
-            var("nearest_sleeper_mobility_imag", narrow["mobility"].imag, ("receiver", "frequency"),
-                "m s-1 N-1", "transfer mobility from the nearest sleeper, imaginary part")
-        if run.scenario.outputs.time_histories:
-            var("time", r.time, ("time",), "s", "time")
-            var("velocity", r.velocity, ("receiver", "time"), "m s-1",
-                "band-limited vertical velocity at the receiver")
-
-
-def ground_grid_indices(run: ScenarioRun) -> np.ndarray:
-    """Indices into ``run.response.frequency`` of the lines nearest the frequencies
-    the ground was evaluated at (:func:`railvib.hybrid.ground_frequency_grid`;
-    every line when the ground was evaluated at every analysis frequency)."""
-    r = run.response
-    f = r.frequency
-    dist = np.hypot(r.receivers[:, None, 0] - r.sleeper_positions[None, :], r.receivers[:, None, 1])
-    grid = hybrid.ground_frequency_grid(f, float(np.max(dist)),
-                                        getattr(run.built.ground, "slowest_wave_speed", None),
-                                        r.inputs.get("ground_frequency_step"))
-    if grid is None:
-        return np.arange(f.size)
-    return np.unique(np.clip(np.searchsorted(f, grid - 0.5 * (f[1] - f[0])), 0, f.size - 1))
-
-
-def _narrow_band(run: ScenarioRun, nearest: np.ndarray, spectra_grid: str) -> dict | None:
-    """The narrow-band spectra written for ``[outputs] spectra``: None for
-    ``"bands"``; on the fine force-spectrum grid for ``"full"``; for ``"ground"``
-    at the lines of :func:`ground_grid_indices`, the PSD as the mean over the
-    lines nearest each of them (so that its integral, the mean square, is kept)
-    and the mobility at the line itself.  Keys: frequency (Hz), psd ((m/s)^2/Hz),
-    mobility (nearest sleeper -> receiver, m/s/N)."""
-    r = run.response
-    if spectra_grid == "bands":
-        return None
-    mobility = r.mobility[np.arange(len(nearest)), nearest]
-    if spectra_grid == "full":
-        return {"frequency": r.frequency, "psd": r.psd, "mobility": mobility}
-    idx = ground_grid_indices(run)
-    f = r.frequency
-    edges = np.concatenate(([-np.inf], 0.5 * (f[idx[1:]] + f[idx[:-1]]), [np.inf]))
-    cell = np.searchsorted(edges, f, side="right") - 1
-    counts = np.bincount(cell, minlength=idx.size)
-    psd = np.stack([np.bincount(cell, weights=p, minlength=idx.size) / counts for p in r.psd])
-    return {"frequency": f[idx], "psd": psd, "mobility": mobility[:, idx]}
-
-
-def _nearest_sleepers(run: ScenarioRun) -> np.ndarray:
-    """Index (in the response's mobility array) of the loaded sleeper nearest each receiver."""
-    xs = run.response.sleeper_positions
-    return np.array([int(np.argmin(np.hypot(xs - x, y))) for x, y in run.response.receivers])
-
-
-#: Resolution of the report's PNG figures, dots per inch.
-FIGURE_DPI = 110
-
-
-def _write_figures(run: ScenarioRun, tmp: Path, levels, basis: str, ref_label: str) -> None:
-    """The report's PNG figures, made and saved without pyplot (:mod:`railvib.plots`)."""
-    from railvib import plots, timedomain
-
-    r = run.response
-    b = r.bands
-    names = run.built.receiver_names
-    centre = int(np.argmin(np.abs(run.passby.sleeper_positions - r.receivers[0, 0])))
-    plots.save_figure(timedomain.plot_time_histories(run.passby, which="sleeper", index=[centre]),
-                      tmp / "sleeper_forces.png", dpi=FIGURE_DPI)
-    plots.save_figure(timedomain.plot_third_octave(run.passby, which="sleeper", index=[centre]),
-                      tmp / "sleeper_force_bands.png", dpi=FIGURE_DPI)
-    nearest = _nearest_sleepers(run)
-    fig = plots.mobility(r.frequency, {f"{n}: from sleeper at x = "
-                                       f"{r.sleeper_positions[k]:.2f} m": r.mobility[i, k]
-                                       for i, (n, k) in enumerate(zip(names, nearest))},
-                         title="Ground transfer mobility (vertical)")
-    plots.save_figure(fig, tmp / "ground_mobility.png", dpi=FIGURE_DPI)
-    curves = {n: levels[i] for i, n in enumerate(names)}
-    for k, c in run.criteria.items():
-        if "curve_db" in c:
-            curves[f"criterion: {k}"] = np.where(np.isfinite(c["curve_db"]), c["curve_db"], np.nan)
-    curves = {k: np.where(np.isfinite(lv), lv, np.nan) for k, lv in curves.items()}
-    fig = plots.band_levels(b, curves, ylabel=f"velocity level, {ref_label}",
-                            title=f"{run.scenario.name}: receiver levels ({basis})")
-    plots.save_figure(fig, tmp / "receiver_levels.png", dpi=FIGURE_DPI)
-
-
-def _html(summary: dict, figures: bool = True) -> str:
-    rows = []
-    for rec in summary["receivers"]:
-        margins = "; ".join(f"{k}: {c['margin_db']:+.1f} dB" for k, c in rec["criteria"].items()
-                            if c.get("margin_db") is not None)
-        rows.append(f"<tr><td>{html.escape(rec['name'])}</td><td>{rec['x_m']:.2f}</td>"
-                    f"<td>{rec['y_m']:.2f}</td><td>{rec['overall_level_db']:.1f}</td>"
-                    + "".join(f"<td>{rec['overall_weighted_level_db'][w]:.1f}</td>" for w in WEIGHTED_OVERALL)
-                    + f"<td>{rec['band_of_maximum_hz']:g}</td><td>{html.escape(margins)}</td></tr>")
-    lv = summary["levels"]
-    figures = "".join(f'<figure><img src="{name}" alt="{name}"><figcaption>{cap}</figcaption></figure>'
-                      for name, cap in (("receiver_levels.png", "Receiver third-octave levels and criteria"),
-                                        ("ground_mobility.png", "Ground transfer mobilities"),
-                                        ("sleeper_forces.png", "Sleeper force time history"),
-                                        ("sleeper_force_bands.png", "Sleeper force third-octave spectrum"))
-                      ) if figures else ""
-    crit_list = "".join(f"<li><b>{html.escape(k)}</b>: {html.escape(d)}</li>"
-                        for k, d in summary["criteria"].items())
-    weighted_heads = "".join(f"<th>{w.upper()}-weighted (dB)</th>" for w in WEIGHTED_OVERALL)
-    return f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>railvib: {html.escape(summary['scenario'])}</title>
-<style>body{{font-family:sans-serif;max-width:70em;margin:2em auto}}table{{border-collapse:collapse}}
-td,th{{border:1px solid #aaa;padding:0.2em 0.6em;text-align:right}}img{{max-width:100%}}
-pre{{background:#f4f4f4;padding:1em;overflow:auto}}</style></head><body>
-<h1>Scenario {html.escape(summary['scenario'])}</h1>
-<p>railvib {html.escape(summary['railvib_version'])}, {html.escape(summary['created_utc'])}.
-Levels: {html.escape(lv['quantity'])}, dB re {lv['reference_m_per_s']:g} m/s, {html.escape(lv['basis'])}
-(T = {lv['averaging_time_s']:.2f} s{', t_v = %.2f s' % lv['passage_time_s'] if lv.get('passage_time_s') else ''}).</p>
-<table><tr><th>receiver</th><th>x (m)</th><th>y (m)</th><th>overall (dB)</th>{weighted_heads}<th>max band (Hz)</th>
-<th>criteria margins (+ = exceeded)</th></tr>{''.join(rows)}</table>
-<ul>{crit_list}</ul>
-{figures}
-<h2>Inputs</h2><pre>{html.escape(summary['inputs_toml'])}</pre>
-</body></html>
-"""
+    return report.write_run_report(run, out_dir, force=force)

@@ -1,4 +1,4 @@
-"""Built-in example reports: compute a worked case and write it as PNG + CSV + JSON.
+"""The foundation example: the CONVURT frequency-domain models as PNG + CSV + JSON.
 
 :func:`foundation_example` is the job that ``railvib example --out DIR`` runs:
 the frequency-domain models of the CONVURT / Bakerloo-line track and test
@@ -45,6 +45,7 @@ import numpy as np
 
 from railvib import _validate as v
 from railvib import contact, presets, roughness, spectra, track, vehicle
+from railvib.presets import CONVURT_RAIL_HEAD_RADIUS, convurt_static_wheel_load
 from railvib.io import REPORT_GENERATOR, _check_target, _out_path, atomic_folder, write_csv
 from railvib.io import jsonable as _jsonable
 
@@ -59,36 +60,11 @@ __all__ = [
     "REPORT_GENERATOR",
 ]
 
-#: Standard gravity, m/s^2 (the project's one value).
-GRAVITY = vehicle.GRAVITY
-
-#: Thesis appendix A, 1972-stock motor car: tare (body) mass and the mass of one
-#: bogie (wheelsets included), kg; two bogies, four wheelsets, eight wheels.
-CONVURT_MOTOR_CAR_BODY_MASS = 15330.0
-CONVURT_MOTOR_CAR_BOGIE_MASS = 6690.0
-
-#: Transverse radius of the bullhead rail head crown used for the contact, m (12 in).
-CONVURT_RAIL_HEAD_RADIUS = 0.3048
-
 #: Upper limit of the ground-borne range used for the contact force, Hz (thesis ch. 3.2.2).
 FORCE_FMAX = 250.0
 
 #: Shortest roughness wavelength kept, m (thesis ch. 3.2.1, fig. 3.32).
 ROUGHNESS_MIN_WAVELENGTH = 0.04
-
-
-def convurt_static_wheel_load() -> float:
-    """Static load of one wheel of the 1972-stock motor car on the rail, N.
-
-    Thesis appendix A: tare mass 15330 kg, bogie mass 6690 kg, wheelset 1210 kg.
-    Assumption: the tare mass is that of the car body and each of the two bogies
-    (with its two wheelsets) weighs 6690 kg, so the car weighs
-    15330 + 2 x 6690 = 28710 kg (consistent with the ~28 t of a real 1972-stock
-    driving motor car), shared equally by its 8 wheels:
-    28710 x 9.80665 / 8 = 35.2 kN.  No passengers.
-    """
-    car_mass = CONVURT_MOTOR_CAR_BODY_MASS + 2.0 * CONVURT_MOTOR_CAR_BOGIE_MASS
-    return car_mass * GRAVITY / 8.0
 
 
 @dataclass(frozen=True)
@@ -403,7 +379,7 @@ def _complex_columns(prefix_values: dict, unit: str):
 
 
 def write_foundation_report(results: FoundationResults, out_dir, *,
-                            started: float | None = None) -> ReportResult:
+                            started: float | None = None, force: bool = False) -> ReportResult:
     """Write the report folder of :func:`foundation_results` atomically (see the module doc).
 
     Parameters
@@ -414,6 +390,8 @@ def write_foundation_report(results: FoundationResults, out_dir, *,
         Missing parent folders are created.
     started : float, optional
         ``time.perf_counter()`` at the start of the job, for the elapsed time.
+    force : bool
+        Replace an existing non-empty ``out_dir`` railvib did not write.
 
     Returns
     -------
@@ -426,7 +404,7 @@ def write_foundation_report(results: FoundationResults, out_dir, *,
     if not isinstance(results, FoundationResults):
         raise ValueError(f"results = {results!r}: must be a FoundationResults")
     out = _out_path(out_dir)
-    with atomic_folder(out) as tmp:
+    with atomic_folder(out, force=force) as tmp:
         r = results
         files = {}
         dpi = 120
@@ -532,19 +510,20 @@ def write_foundation_report(results: FoundationResults, out_dir, *,
 
 
 def foundation_example(out_dir, speed: float = 13.9, fmin: float = 1.0, fmax: float = 1000.0, *,
-                       wheel_load: float | None = None) -> ReportResult:
+                       wheel_load: float | None = None, force: bool = False) -> ReportResult:
     """Compute the CONVURT foundation example and write its report folder.
 
     ``foundation_results(speed, fmin, fmax, wheel_load=...)`` followed by
     ``write_foundation_report(results, out_dir)``; see both and the module
     docstring for what is computed and written.  The output folder is checked
-    before the computation so that a bad path fails fast.
+    before the computation so that a bad path fails fast; ``force`` replaces
+    an existing non-empty folder railvib did not write.
 
     Returns
     -------
     ReportResult
     """
     t0 = time.perf_counter()
-    _check_target(_out_path(out_dir))
+    _check_target(_out_path(out_dir), force=force)
     results = foundation_results(speed, fmin, fmax, wheel_load=wheel_load)
-    return write_foundation_report(results, out_dir, started=t0)
+    return write_foundation_report(results, out_dir, started=t0, force=force)

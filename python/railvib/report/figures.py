@@ -1,0 +1,246 @@
+"""The figures of the run report, with human labels and the basis of every level stated.
+
+Made and saved without pyplot (:func:`railvib.plots.new_figure`,
+:func:`railvib.plots.save_figure`).  :func:`write_figures` writes them all and
+returns ``(file name, caption)`` pairs in the order the report shows them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from railvib import criteria as crit
+from railvib import plots, spectra
+from railvib.report import content
+
+__all__ = ["write_figures", "FIGURE_DPI", "receiver_label", "MAX_HISTORY_PANELS"]
+
+#: Resolution of the report's PNG figures, dots per inch.
+FIGURE_DPI = 110
+
+#: At most this many receivers get a velocity-history panel (the nearest ones first).
+MAX_HISTORY_PANELS = 6
+
+#: Averaging times of the running r.m.s. drawn over the velocity histories, s.
+RUNNING_RMS_TAUS = (1.0, 0.125)
+
+
+def receiver_label(name: str, x: float, y: float) -> str:
+    """A receiver in words for a legend: its name and, unless the name says it, its distance."""
+    compact = name.replace(" ", "")
+    if f"y={y:g}" in compact:
+        return f"receiver {name} from the track"
+    return f"receiver {name} ({y:g} m from the track)"
+
+
+def _finite(values) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+def _overall_db(levels: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(np.sum(10.0 ** (levels / 10.0), axis=-1))
+
+
+def receiver_levels_figure(run, levels, basis: str):
+    """Third-octave receiver levels against every chosen criterion's curve (the FTA
+    limit, an overall level, as a horizontal line)."""
+    r = run.response
+    a = run.scenario.analysis
+    ref_label = f"dB re {r.reference:g} m/s"
+    curves = {receiver_label(n, x, y): _finite(levels[i])
+              for i, (n, (x, y)) in enumerate(zip(run.built.receiver_names, r.receivers))}
+    for name, c in run.criteria.items():
+        if "curve_db" in c:
+            curves[f"{content.criterion_title(name)} x {content._factor(a):g} ({a.iso2631_axis} axis)"] = \
+                _finite(c["curve_db"])
+    fig = plots.band_levels(r.bands, curves, ylabel=f"r.m.s. velocity ({ref_label})",
+                            title=f"Receiver levels, {basis}")
+    ax = fig.axes[0]
+    # The criterion curves dashed, black.
+    n_receivers = len(run.built.receiver_names)
+    for line in ax.get_lines()[n_receivers:]:
+        line.set_linestyle("--")
+        line.set_color("black")
+    fta = run.criteria.get("fta")
+    if fta is not None and fta.get("limit") is not None:
+        limit_db = float(spectra.db_amplitude(crit.vdb_to_velocity(fta["limit"]), r.reference))
+        ax.axhline(limit_db, color="tab:red", ls=":", lw=1.5,
+                   label=f"FTA limit {fta['limit']:g} VdB ({a.fta_category.replace('_', ' ')}, "
+                         f"{a.fta_events} events): an overall level, not per band")
+    ax.legend(fontsize="small")
+    return fig
+
+
+def level_distance_figure(run, levels, basis: str, passage: bool):
+    """Overall levels (unweighted, Wm- and KB-weighted) against the distance from the track."""
+    r = run.response
+    y = r.receivers[:, 1]
+    order = np.argsort(y)
+    fig = plots.new_figure()
+    ax = fig.subplots(1, 1)
+    ax.plot(y[order], _overall_db(levels)[order], "o-", label="unweighted")
+    for w, words in (("wm", "Wm-weighted (ISO 2631-2:2003)"), ("kb", "KB-weighted (DIN 4150-2)")):
+        ax.plot(y[order], np.asarray(r.weighted_overall_levels(w, passage=passage))[order], "s--",
+                label=words)
+    b = r.bands
+    ax.set_xlabel("distance from the track centre line (m)")
+    ax.set_ylabel(f"overall r.m.s. velocity (dB re {r.reference:g} m/s)")
+    ax.set_title(f"Overall level against distance, {b.nominal[0]:g}-{b.nominal[-1]:g} Hz, {basis}")
+    ax.grid(True, alpha=0.4)
+    ax.legend(fontsize="small")
+    return fig
+
+
+def velocity_history_figure(run):
+    """Receiver velocity histories (mm/s) with their running r.m.s. (1 s and 0.125 s)."""
+    r = run.response
+    shown = np.argsort(r.receivers[:, 1], kind="stable")[:MAX_HISTORY_PANELS]
+    keep = r.time <= r.time[0] + r.duration
+    t = r.time[keep]
+    fig = plots.new_figure((8.0, 1.2 + 1.6 * shown.size))
+    axes = np.atleast_1d(fig.subplots(shown.size, 1, sharex=True, squeeze=False)[:, 0])
+    for ax, i in zip(axes, shown):
+        vel = r.velocity[i]
+        ax.plot(t, vel[keep] * 1e3, color="0.6", lw=0.6, label="velocity")
+        for tau, colour in zip(RUNNING_RMS_TAUS, ("tab:red", "tab:blue")):
+            rms = crit.running_rms(r.time, vel, tau)[keep]
+            ax.plot(t, rms * 1e3, color=colour, lw=1.3, label=f"running r.m.s., {tau:g} s")
+        x, y = r.receivers[i]
+        ax.set_title(receiver_label(run.built.receiver_names[i], x, y), fontsize="medium")
+        ax.set_ylabel("mm/s")
+        ax.grid(True, alpha=0.4)
+    axes[0].legend(fontsize="small", ncols=3, loc="upper right")
+    axes[-1].set_xlabel("time (s)")
+    b = r.bands
+    fig.suptitle(f"Vertical velocity at the receivers, band-limited to {b.lower[0]:.3g}-{b.upper[-1]:.3g} Hz")
+    return fig
+
+
+def nearest_simulated_sleeper(run) -> int:
+    """Index of the simulated sleeper nearest the first receiver along the track."""
+    return int(np.argmin(np.abs(run.passby.sleeper_positions - run.response.receivers[0, 0])))
+
+
+def sleeper_force_time_figure(run, k: int):
+    """The force of one whole sleeper on the ground against time (kN)."""
+    p = run.passby
+    fig = plots.new_figure()
+    ax = fig.subplots(1, 1)
+    ax.plot(p.time, p.sleeper_force_total[k] / 1e3, lw=0.9)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force on the ground (kN, compression positive)")
+    ax.set_title(f"Sleeper at x = {p.sleeper_positions[k]:.2f} m: total force of its {p.rails} rail seats")
+    ax.grid(True, alpha=0.4)
+    return fig
+
+
+def sleeper_force_bands(run, k: int):
+    """(bands, levels dB re 1 N) of the dynamic force of sleeper ``k`` (static part
+    removed, Hann window over the simulated record) in the receivers' band range."""
+    from railvib import timedomain
+
+    b = run.response.bands
+    return timedomain.third_octave_levels(run.passby.sleeper_force_total[[k]], run.passby.sample_rate,
+                                          float(b.nominal[0]), float(b.nominal[-1]))
+
+
+def sleeper_force_band_figure(run, k: int):
+    p = run.passby
+    bands, levels = sleeper_force_bands(run, k)
+    duration = p.time[-1] - p.time[0]
+    return plots.band_levels(bands, {f"sleeper at x = {p.sleeper_positions[k]:.2f} m": _finite(levels[0])},
+                             ylabel="r.m.s. force (dB re 1 N)",
+                             title=f"Sleeper force in third-octave bands: dynamic part, r.m.s. over the "
+                                   f"simulated {duration:.2f} s")
+
+
+def ground_mobility_figure(run):
+    """|transfer mobility| from the loaded sleeper nearest each receiver (no phase)."""
+    from railvib.report.data import _nearest_sleepers
+
+    r = run.response
+    nearest = _nearest_sleepers(run)
+    curves = {f"{receiver_label(n, x, y)}, from the sleeper at x = {r.sleeper_positions[k]:.2f} m":
+              r.mobility[i, k]
+              for i, (n, (x, y), k) in enumerate(zip(run.built.receiver_names, r.receivers, nearest))}
+    return plots.frequency_response(r.frequency, curves, quantity="vertical transfer mobility",
+                                    unit="m/s/N", phase=False,
+                                    title=f"Ground transfer mobility ({run.scenario.ground.model} model)")
+
+
+def ground_section_figure(run):
+    """The layers of a layered ground: shear and compression wave speeds against depth;
+    None for a ground without layers."""
+    from railvib import scenario as sc
+
+    try:
+        layered = sc._layered_ground(run.scenario.ground)
+    except (AttributeError, TypeError, ValueError):
+        return None
+    layers = getattr(layered, "layers", None)
+    if not layers:
+        return None
+    depth = 0.0
+    finite = sum(layer.thickness for layer in layers if layer.thickness is not None)
+    bottom = max(2.0 * finite, 10.0)
+    fig = plots.new_figure((8.0, 3.6))
+    ax = fig.subplots(1, 1)
+    for i, layer in enumerate(layers):
+        lower = bottom if layer.thickness is None else depth + layer.thickness
+        for speed, colour, label in ((layer.cs, "tab:blue", "shear wave speed cs"),
+                                     (layer.cp, "tab:orange", "compression wave speed cp")):
+            ax.plot([speed, speed], [depth, lower], color=colour, lw=2, label=label if i == 0 else None)
+        ax.text(layer.cs, 0.5 * (depth + lower),
+                f"  rho = {layer.rho:g} kg/m³, loss factor {layer.loss_factor:g}"
+                + (" (half-space)" if layer.thickness is None else ""), va="center", fontsize="small")
+        ax.axhline(lower, color="0.7", lw=0.8)
+        depth = lower
+    ax.set_ylim(bottom, 0.0)
+    ax.set_xlim(0.0, 1.15 * max(layer.cp for layer in layers))
+    ax.set_xlabel("wave speed (m/s)")
+    ax.set_ylabel("depth (m)")
+    ax.set_title(f"Ground section: {len(layers)} layer(s)")
+    ax.legend(fontsize="small", loc="lower left")
+    return fig
+
+
+def write_figures(run, folder: Path, levels, basis: str, passage: bool) -> list[tuple[str, str]]:
+    """Write the report's PNG figures into ``folder``; return ``(file name, caption)``."""
+    r = run.response
+    k = nearest_simulated_sleeper(run)
+    duration = run.passby.time[-1] - run.passby.time[0]
+    made = [
+        ("receiver_levels.png", receiver_levels_figure(run, levels, basis),
+         f"Third-octave r.m.s. vertical velocity at each receiver ({basis}, dB re {r.reference:g} m/s) "
+         "against the chosen criteria."),
+        ("level_vs_distance.png", level_distance_figure(run, levels, basis, passage),
+         f"Overall level (the bands summed) against the distance from the track, {basis}."),
+        ("receiver_velocity.png", velocity_history_figure(run),
+         "Vertical velocity at the receivers (band-limited to the analysis range) and its running r.m.s. "
+         "(exponential, 1 s as the FTA maximum r.m.s., 0.125 s as DIN 4150-2 'fast')"
+         + (f"; the {MAX_HISTORY_PANELS} nearest receivers" if r.receivers.shape[0] > MAX_HISTORY_PANELS
+            else "") + "."),
+        ("sleeper_forces.png", sleeper_force_time_figure(run, k),
+         f"Force of the sleeper nearest the first receiver on the ground (both rail seats), over the "
+         f"simulated {duration:.2f} s."),
+        ("sleeper_force_bands.png", sleeper_force_band_figure(run, k),
+         "The same sleeper force in the receivers' third-octave bands: dynamic part (static load removed), "
+         f"r.m.s. over the simulated {duration:.2f} s (Hann window), dB re 1 N."),
+        ("ground_mobility.png", ground_mobility_figure(run),
+         "Magnitude of the vertical transfer mobility (velocity at the receiver per unit force at the "
+         "sleeper) from the sleeper nearest each receiver."),
+    ]
+    section = ground_section_figure(run)
+    if section is not None:
+        made.append(("ground_section.png", section,
+                     "The ground's layers: wave speeds against depth (the half-space drawn to twice the "
+                     "layered depth)."))
+    out = []
+    for name, fig, caption in made:
+        plots.save_figure(fig, folder / name, dpi=FIGURE_DPI)
+        out.append((name, caption))
+    return out
