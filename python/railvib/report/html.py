@@ -34,6 +34,8 @@ table.params td.key{white-space:nowrap;width:40%}
 table.criterion{width:100%}table.criterion td:first-child{width:14%}
 pre{background:#f6f6f6;padding:0.8em;overflow:auto;font-size:0.85em;white-space:pre-wrap}
 dl dt{font-weight:bold;margin-top:0.4em}dl dd{margin-left:1.5em}
+@page{size:A4;margin:14mm 12mm}
+@media print{h2.newpage{break-before:page}}
 @media print{body{max-width:none;margin:0;font-size:11px}h2{page-break-after:avoid;break-after:avoid}
  figure img{max-height:120mm}.cols{columns:2}}
 """
@@ -60,10 +62,15 @@ def _notices(summary: dict) -> str:
     return f'<div class="{klass}" id="warnings">' + "".join(parts) + "</div>"
 
 
+def _number(x: float) -> str:
+    """``1e-9``, not ``1e-09``."""
+    return f"{x:g}".replace("e-0", "e-").replace("e+0", "e+")
+
+
 def _receiver_table(summary: dict) -> str:
     lv = summary["levels"]
-    ref = f"dB re {lv['reference_m_per_s']:g} m/s"
-    acc = f"dB re {lv['acceleration_reference_m_per_s2']:g} m/s²"
+    ref = f"dB re {_number(lv['reference_m_per_s'])} m/s"
+    acc = f"dB re {_number(lv['acceleration_reference_m_per_s2'])} m/s²"
     head = ("<tr><th>receiver</th><th>x (m)</th><th>y (m)</th><th>overall velocity level</th>"
             "<th>Wm-weighted</th><th>KB-weighted</th><th>overall acceleration level</th>"
             "<th>band of maximum</th><th>maximum band level</th></tr>"
@@ -161,7 +168,7 @@ train/track simulation, ground transfer mobilities, receiver spectra. Levels: {_
 {_criteria_table(criteria_rows, definitions)}
 <h2>Figures</h2>
 {figs}
-<h2>Inputs</h2>
+<h2 class="newpage">Inputs</h2>
 <p>As <code>railvib check</code> lists them: defaults filled in, SI units.</p>
 {_parameters(sections)}
 <h3>Scenario file</h3>
