@@ -35,6 +35,11 @@ def receiver_label(name: str, x: float, y: float) -> str:
     return f"receiver {name} ({y:g} m from the track)"
 
 
+def _number(x: float) -> str:
+    """``1e-9``, not ``1e-09``."""
+    return f"{x:g}".replace("e-0", "e-").replace("e+0", "e+")
+
+
 def _finite(values) -> np.ndarray:
     values = np.asarray(values, dtype=float)
     return np.where(np.isfinite(values), values, np.nan)
@@ -50,14 +55,15 @@ def receiver_levels_figure(run, levels, basis: str):
     limit, an overall level, as a horizontal line)."""
     r = run.response
     a = run.scenario.analysis
-    ref_label = f"dB re {r.reference:g} m/s"
+    ref_label = f"dB re {_number(r.reference)} m/s"
     curves = {receiver_label(n, x, y): _finite(levels[i])
               for i, (n, (x, y)) in enumerate(zip(run.built.receiver_names, r.receivers))}
     for name, c in run.criteria.items():
         if "curve_db" in c:
             curves[f"{content.criterion_title(name)} x {content._factor(a):g} ({a.iso2631_axis} axis)"] = \
                 _finite(c["curve_db"])
-    fig = plots.band_levels(r.bands, curves, ylabel=f"r.m.s. velocity ({ref_label})",
+    fig = plots.new_figure((8.0, 5.4))
+    plots.band_levels(r.bands, curves, ylabel=f"r.m.s. velocity ({ref_label})", ax=fig.subplots(1, 1),
                             title=f"Receiver levels, {basis}")
     ax = fig.axes[0]
     # The criterion curves dashed, black.
@@ -71,7 +77,8 @@ def receiver_levels_figure(run, levels, basis: str):
         ax.axhline(limit_db, color="tab:red", ls=":", lw=1.5,
                    label=f"FTA limit {fta['limit']:g} VdB ({a.fta_category.replace('_', ' ')}, "
                          f"{a.fta_events} events): an overall level, not per band")
-    ax.legend(fontsize="small")
+    # Below the axes, so that no curve hides behind it.
+    ax.legend(fontsize="small", loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=2)
     return fig
 
 
@@ -88,7 +95,7 @@ def level_distance_figure(run, levels, basis: str, passage: bool):
                 label=words)
     b = r.bands
     ax.set_xlabel("distance from the track centre line (m)")
-    ax.set_ylabel(f"overall r.m.s. velocity (dB re {r.reference:g} m/s)")
+    ax.set_ylabel(f"overall r.m.s. velocity (dB re {_number(r.reference)} m/s)")
     ax.set_title(f"Overall level against distance, {b.nominal[0]:g}-{b.nominal[-1]:g} Hz, {basis}")
     ax.grid(True, alpha=0.4)
     ax.legend(fontsize="small")
@@ -203,7 +210,9 @@ def ground_section_figure(run):
     ax.set_xlim(0.0, 1.15 * max(layer.cp for layer in layers))
     ax.set_xlabel("wave speed (m/s)")
     ax.set_ylabel("depth (m)")
-    ax.set_title(f"Ground section: {len(layers)} layer(s)")
+    n_finite = sum(layer.thickness is not None for layer in layers)
+    ax.set_title("Ground section: " + ("a homogeneous half-space" if n_finite == 0 else
+                                       f"{n_finite} layer{'s' if n_finite > 1 else ''} over a half-space"))
     ax.legend(fontsize="small", loc="lower left")
     return fig
 
@@ -215,7 +224,7 @@ def write_figures(run, folder: Path, levels, basis: str, passage: bool) -> list[
     duration = run.passby.time[-1] - run.passby.time[0]
     made = [
         ("receiver_levels.png", receiver_levels_figure(run, levels, basis),
-         f"Third-octave r.m.s. vertical velocity at each receiver ({basis}, dB re {r.reference:g} m/s) "
+         f"Third-octave r.m.s. vertical velocity at each receiver ({basis}, dB re {_number(r.reference)} m/s) "
          "against the chosen criteria."),
         ("level_vs_distance.png", level_distance_figure(run, levels, basis, passage),
          f"Overall level (the bands summed) against the distance from the track, {basis}."),
