@@ -86,6 +86,18 @@ def test_help(capsys):
         assert option in text
 
 
+def test_help_says_what_the_tool_does_and_where_the_scenario_keys_are(capsys):
+    assert cli.main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "by the hybrid method" in text and "later version" not in text
+    assert cli.SCENARIO_REFERENCE == "docs/scenario-reference.md" and cli.SCENARIO_REFERENCE in text
+    assert cli.main(["run", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--force" in text and "report.pdf" in text and cli.SCENARIO_REFERENCE in text
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"]({cli.SCENARIO_REFERENCE})" in readme
+
+
 # ---------------------------------------------------------------- the example report
 
 

@@ -4,7 +4,7 @@ Usage::
 
     railvib --version
     railvib --help
-    railvib example --out DIR [--speed 13.9] [--fmin 1] [--fmax 1000] [--wheel-load N]
+    railvib example --out DIR [--force] [--speed 13.9] [--fmin 1] [--fmax 1000] [--wheel-load N]
     railvib presets [--show NAME]
     railvib check SCENARIO.toml | --preset NAME
     railvib run SCENARIO.toml --out DIR [--force] [--cache DIR] [--workers N] [--quiet]
