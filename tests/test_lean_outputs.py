@@ -93,6 +93,17 @@ def result_nearest(result):
     return np.array([int(np.argmin(np.hypot(xs - x, y))) for x, y in result.response.receivers])
 
 
+def test_an_interpolated_ground_grid_is_a_caveat_of_the_report(lean):
+    # 30 s of record: the ground is evaluated on a coarser grid and interpolated,
+    # which the report says at its top and summary.json lists.
+    result, out = lean
+    summary = json.loads((out / "summary.json").read_text())
+    (caveat,) = summary["caveats"]
+    assert "interpolated in log-magnitude and unwrapped phase" in caveat and caveat in result.caveats
+    page = (out / "report.html").read_text()
+    assert page.index("interpolated in log-magnitude") < page.index("<h2>Results</h2>")
+
+
 def test_histories_and_fine_grid_on_request(full):
     result, out = full
     r = result.response

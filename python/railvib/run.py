@@ -260,11 +260,16 @@ def _ground_grid_caveat(built, response: hybrid.ReceiverResponse) -> str | None:
     grid = hybrid.ground_frequency_grid(f, float(np.max(dist)), slowest, r.inputs.get("ground_frequency_step"))
     if grid is None:
         return None
-    return (f"the ground was evaluated at {grid.size} frequencies (step {grid[1] - grid[0]:.3g} Hz) and "
-            f"interpolated in log-magnitude and unwrapped phase to the {f.size} lines of the force spectra "
-            f"(step {f[1] - f[0]:.3g} Hz); the step keeps the interpolation error below 0.2 % for the "
-            f"farthest sleeper ({float(np.max(dist)):.3g} m"
-            + (f", slowest wave {slowest:.4g} m/s)" if slowest else ")"))
+    step = grid[1] - grid[0]
+    text = (f"the ground was evaluated at {grid.size} frequencies (step {step:.3g} Hz) and interpolated in "
+            f"log-magnitude and unwrapped phase to the {f.size} lines of the force spectra "
+            f"(step {f[1] - f[0]:.3g} Hz)")
+    if r.inputs.get("ground_frequency_step") is not None:
+        return text + "; the step was set by the caller"
+    return text + (f"; the step keeps the phase change of the slowest wave ({slowest:.4g} m/s) over the "
+                   f"farthest sleeper ({float(np.max(dist)):.3g} m) below 0.4 pi between evaluated "
+                   "frequencies (measured on the two-layer ground: 0.25 Hz steps keep the interpolation "
+                   "error below 0.2 % of the largest sleeper mobility)")
 
 
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,

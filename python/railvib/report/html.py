@@ -19,7 +19,8 @@ _STYLE = """
 body{font-family:"DejaVu Sans",Helvetica,Arial,sans-serif;max-width:62em;margin:1.5em auto;
  padding:0 1em;color:#222;font-size:14px;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:0.2em}h2{font-size:1.25em;margin-top:1.6em;border-bottom:1px solid #ccc}
-h3{font-size:1.05em;margin:1em 0 0.3em}h4{margin:0.8em 0 0.2em}
+h3{font-size:1.05em;margin:1em 0 0.3em}h4{margin:0.8em 0 0.2em;break-after:avoid;page-break-after:avoid}
+section.criterion{break-inside:avoid;page-break-inside:avoid}
 .criterion p{margin:0.1em 0 0.3em}
 table{border-collapse:collapse;margin:0.4em 0 1em}td,th{border:1px solid #bbb;padding:0.2em 0.55em;
  vertical-align:top}th{background:#f0f0f0;text-align:left}td.num{text-align:right;white-space:nowrap}
@@ -30,7 +31,7 @@ figure{margin:1em 0;page-break-inside:avoid;break-inside:avoid}img{max-width:100
 figcaption{font-size:0.92em;color:#444}
 table.params{width:100%}table.params td{border:none;border-bottom:1px solid #eee;padding:0.1em 0.6em}
 table.params td.key{white-space:nowrap;width:40%}
-.cols{columns:2;column-gap:2em}.cols section{break-inside:avoid;page-break-inside:avoid}
+.cols{columns:2;column-gap:2em}.cols h3{break-after:avoid;page-break-after:avoid}
 table.criterion{width:100%}table.criterion td:first-child{width:14%}
 pre{background:#f6f6f6;padding:0.8em;overflow:auto;font-size:0.85em;white-space:pre-wrap}
 dl dt{font-weight:bold;margin-top:0.4em}dl dd{margin-left:1.5em}
