@@ -30,7 +30,8 @@ sibling directory, which is renamed into place only when complete, so an
 interrupted run leaves either the previous folder or the new one, never a
 half-written one.  An existing output folder is replaced only if it is empty or
 is itself a railvib report (it has a ``summary.json`` written by railvib);
-anything else raises ValueError rather than deleting a user's files.
+anything else raises ValueError rather than deleting a user's files, unless
+``force=True`` (``railvib example --force``).
 """
 
 from __future__ import annotations

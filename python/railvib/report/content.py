@@ -18,7 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from railvib import criteria as crit
-from railvib import spectra
 
 __all__ = ["Section", "parameter_sections", "CriterionRow", "criteria_rows", "criteria_definitions",
            "criterion_title", "fta_running_rms_vdb", "cache_sentence", "ISO2631_WM_BASE_VALUE"]
@@ -262,8 +261,3 @@ def cache_sentence(said: dict) -> str:
         return (f"{said['found']} of {said['lookups']} ground evaluations came from {where}; the others "
                 "were computed and stored there.")
     return f"The ground transfer functions were computed in this run and stored in {where}{entry}."
-
-
-def band_range_text(bands: spectra.ThirdOctaveBands) -> str:
-    """``"4-63 Hz (13 third-octave bands)"``."""
-    return f"{bands.nominal[0]:g}-{bands.nominal[-1]:g} Hz ({bands.nominal.size} third-octave bands)"
