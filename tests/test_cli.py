@@ -1,4 +1,4 @@
-"""The railvib command line and the built-in example report (railvib.cli, railvib.report).
+"""The railvib command line and the built-in example report (railvib.cli, railvib.foundation_example).
 
 The report's numbers are checked against references independent of the code
 that wrote them: closed forms (rigid-mass wheel mobility 1/(omega M), contact
@@ -28,7 +28,7 @@ import railvib
 import railvib.presets
 import railvib.roughness
 import railvib.track
-from railvib import cli, report
+from railvib import cli, foundation_example as report
 from railvib.io import OUTPUT_MARKER
 
 EXPECTED_FILES = {
@@ -84,6 +84,18 @@ def test_help(capsys):
     text = capsys.readouterr().out
     for option in ("--out", "--speed", "--fmin", "--fmax"):
         assert option in text
+
+
+def test_help_says_what_the_tool_does_and_where_the_scenario_keys_are(capsys):
+    assert cli.main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "by the hybrid method" in text and "later version" not in text
+    assert cli.SCENARIO_REFERENCE == "docs/scenario-reference.md" and cli.SCENARIO_REFERENCE in text
+    assert cli.main(["run", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--force" in text and "report.pdf" in text and cli.SCENARIO_REFERENCE in text
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    assert f"]({cli.SCENARIO_REFERENCE})" in readme
 
 
 # ---------------------------------------------------------------- the example report
