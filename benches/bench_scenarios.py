@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from railvib import hybrid, run, scenario
+from railvib import hybrid, run, scenario, spectra
 
 
 def main() -> None:
@@ -51,7 +51,7 @@ def main() -> None:
                 "simulated_s": float(r.passby.time[-1]),
                 "n_analysis_frequencies": int(resp.frequency.size),
                 "receivers_y_m": resp.receivers[:, 1].tolist(),
-                "overall_db_re_1e-9": np.round(10 * np.log10(np.sum(10 ** (levels / 10), axis=1)), 2).tolist(),
+                "overall_db_re_1e-9": np.round(spectra.energy_sum_db(levels), 2).tolist(),
                 "band_nominal_hz": resp.bands.nominal.tolist(),
                 "band_levels_db_re_1e-9": np.round(levels, 1).tolist(),
             })

@@ -11,6 +11,7 @@ Independent references:
 """
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -171,6 +172,28 @@ def test_db_helpers_with_references():
     assert spectra.from_db_power(20.0, 1e-6) == pytest.approx(1e-10, rel=1e-12)
     # zero power is -inf (no energy), not an error or a NaN
     assert spectra.db_power(0.0, 1.0) == -np.inf
+
+
+def test_energy_sum_of_levels_by_hand():
+    # two equal incoherent sources: +10 log10(2) = +3.01 dB
+    assert spectra.energy_sum_db([70.0, 70.0]) == pytest.approx(73.0103, abs=1e-4)
+    # 60 dB and 50 dB: 60 + 10 log10(1.1) = 60.41 dB
+    assert spectra.energy_sum_db([60.0, 50.0]) == pytest.approx(60.4139, abs=1e-4)
+    # over the last axis by default, per row; any axis, or all with axis=None
+    rows = np.array([[60.0, 50.0], [70.0, 70.0]])
+    np.testing.assert_allclose(spectra.energy_sum_db(rows), [60.4139, 73.0103], atol=1e-4)
+    np.testing.assert_allclose(spectra.energy_sum_db(rows, axis=0),
+                               [70.0 + 10 * math.log10(1.1), 70.0 + 10 * math.log10(1.01)])
+    assert spectra.energy_sum_db(rows, axis=None) == pytest.approx(
+        10 * math.log10(10**6 + 10**5 + 2 * 10**7), abs=1e-12)
+    # the sum is reference-free: shifting every level shifts the sum alike
+    assert spectra.energy_sum_db([60.0 - 34.0, 50.0 - 34.0]) == pytest.approx(60.4139 - 34.0, abs=1e-4)
+    # -inf (no energy) adds nothing; nothing at all is -inf, never NaN or a warning
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert spectra.energy_sum_db([60.0, -np.inf]) == pytest.approx(60.0, abs=1e-12)
+        assert spectra.energy_sum_db([-np.inf, -np.inf]) == -np.inf
+        assert spectra.energy_sum_db(np.empty(0)) == -np.inf
 
 
 # ---------------------------------------------------------------- PSD / CSD

@@ -138,6 +138,7 @@ def _run_scenario(args) -> int:
     from railvib import run
 
     s = _load(args)
+    from railvib import spectra
     from railvib.hybrid import GroundCache
 
     if args.workers is not None and args.workers < 1:
@@ -152,8 +153,7 @@ def _run_scenario(args) -> int:
         levels = result.response.band_levels
     print(f"railvib run: {s.name}: wrote {args.out}")
     for name, xy, lv in zip(result.built.receiver_names, result.response.receivers, levels):
-        with np.errstate(divide="ignore"):
-            overall = 10 * np.log10(np.sum(10 ** (lv / 10)))
+        overall = spectra.energy_sum_db(lv)
         print(f"  {name} (x = {xy[0]:g} m, y = {xy[1]:g} m): overall {overall:.1f} dB "
               f"re {result.response.reference:g} m/s")
     return EXIT_OK

@@ -82,6 +82,7 @@ import numpy as np
 from scipy import signal
 
 from railvib import _validate as v
+from railvib import spectra
 
 __all__ = [
     "WeightingParameters",
@@ -686,7 +687,7 @@ def fta_ground_borne_noise_from_bands(band_centres, level_vdb_bands, radiation_a
     if lv.shape[-1] != a.size:
         raise ValueError(f"level_vdb_bands: last axis has {lv.shape[-1]} bands, band_centres has {a.size}")
     k = v.finite("radiation_adjustment_db", radiation_adjustment_db)
-    return 10.0 * np.log10(np.sum(10.0 ** ((lv + k + a) / 10.0), axis=-1))
+    return spectra.energy_sum_db(lv + k + a)
 
 
 # ---------------------------------------------------------------------------

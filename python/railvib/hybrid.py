@@ -815,8 +815,7 @@ class ReceiverResponse:
     @property
     def overall_levels(self) -> np.ndarray:
         """Overall (sum over the bands) velocity level per receiver, dB re ``reference``."""
-        with np.errstate(divide="ignore"):
-            return 10.0 * np.log10(np.sum(10.0 ** (self.band_levels / 10.0), axis=-1))
+        return spectra.energy_sum_db(self.band_levels)
 
     def _passage_db(self, passage: bool) -> float:
         """10 log10(T / t_v) when the passage-time basis is asked for and known, else 0 dB."""

@@ -303,9 +303,8 @@ def _summary(run: ScenarioRun) -> dict:
     acceleration = r.band_acceleration_levels(passage=passage)
     receivers = []
     for i, name in enumerate(run.built.receiver_names):
-        with np.errstate(divide="ignore"):
-            overall = 10 * np.log10(np.sum(10 ** (levels[i] / 10)))
-            overall_acceleration = 10 * np.log10(np.sum(10 ** (acceleration[i] / 10)))
+        overall = spectra.energy_sum_db(levels[i])
+        overall_acceleration = spectra.energy_sum_db(acceleration[i])
         entry = {
             "name": name, "x_m": r.receivers[i, 0], "y_m": r.receivers[i, 1],
             "overall_level_db": overall,

@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import signal
 
 from railvib import _validate as v
@@ -28,6 +29,7 @@ __all__ = [
     "bands_without_frequencies",
     "db_power",
     "db_amplitude",
+    "energy_sum_db",
     "from_db_power",
     "psd",
     "csd",
@@ -195,6 +197,21 @@ def db_amplitude(amplitude: np.ndarray, reference: float) -> np.ndarray:
     reference = v.positive("reference", reference)
     with np.errstate(divide="ignore"):
         return 20.0 * np.log10(np.abs(amplitude) / reference)
+
+
+def energy_sum_db(levels_db: ArrayLike, axis: int | None = -1) -> np.ndarray:
+    """Energy (incoherent) sum of levels in dB: ``10 log10 sum_i 10^(L_i / 10)``.
+
+    The sum runs over ``axis`` (the last by default; ``None`` sums all).  The
+    result is in dB re the same reference as the inputs: a common reference
+    ``ref`` factors out of the sum (``sum p_i / ref^2 = (sum p_i) / ref^2``), so
+    the function needs none, and all levels must share one reference.  A level
+    of -inf dB (zero power) adds nothing; an empty sum or one of -inf levels
+    only gives -inf dB, not NaN and without a warning.  NaN stays NaN.
+    """
+    levels = np.asarray(levels_db, dtype=float)
+    with np.errstate(divide="ignore"):
+        return 10.0 * np.log10(np.sum(10.0 ** (levels / 10.0), axis=axis))
 
 
 def from_db_power(level: np.ndarray, reference: float) -> np.ndarray:
