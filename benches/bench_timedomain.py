@@ -9,7 +9,7 @@ dt = 1e-4 s, every step recorded.  The duration is the default: the whole
 train runs from 10 m after the rail start until its leading wheel is 10 m from
 the rail end (6.48 s, 64 800 steps).
 
-The NumPy/SciPy reference (benches/timedomain_reference.py, same model, LU
+The NumPy/SciPy reference (railvib.testing.timedomain_reference, same model, LU
 factorised once, n_wheels + 1 solves and a NumPy Newton per step) runs a short
 piece of the same case (``--reference-duration``, default 0.1 s) with an
 explicit rail profile, and the engine runs that same short case too: the ratio
@@ -27,16 +27,12 @@ import json
 import math
 import os
 import platform
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from railvib import __version__, presets, roughness, timedomain as td  # noqa: E402
-from timedomain_reference import reference_simulate  # noqa: E402
+from railvib import __version__, presets, roughness, timedomain as td
+from railvib.testing.timedomain_reference import reference_simulate
 
 N_SLEEPERS = 153
 SPEED = 13.9

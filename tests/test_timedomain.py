@@ -5,15 +5,13 @@ the closed-form flexibility solution of a free Euler-Bernoulli beam on discrete
 springs, the symmetry of an undamped moving-load response, the analytical
 contact-filter model of railvib.contact (thesis eq. 3.14) with the FE track
 receptance, and a plain NumPy/SciPy implementation of the same model
-(benches/timedomain_reference.py).
+(railvib.testing.timedomain_reference).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -296,8 +294,7 @@ def test_presets():
 
 
 def test_engine_agrees_with_the_numpy_reference():
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
-    from timedomain_reference import reference_simulate
+    from railvib.testing.timedomain_reference import reference_simulate
 
     x = np.arange(0.0, 60.0, 0.005)
     prof = 5e-5 * np.sin(2 * math.pi * x / 0.7) + 2e-5 * np.sin(2 * math.pi * x / 0.11)

@@ -7,7 +7,8 @@ Rust core), the effective track matrix is LU-factorised once with
 ``scipy.sparse.linalg.splu``, and every step solves it for the free response
 and for the unit loads at the current wheel positions (n_wheels + 1 right-hand
 sides), then runs Newton on the contact forces in NumPy.  Used by
-tests/test_timedomain.py (agreement) and benches/bench_timedomain.py (speed).
+tests/test_timedomain.py (agreement) and benches/bench_timedomain.py (speed);
+a verification reference, not a modelling API.
 
 Supports what those need: explicit rail profile ``(x, r)`` (no wheel
 roughness, no joint, no bump stops), straight track with a constant contact table.
