@@ -1,14 +1,30 @@
 """Type stubs of the native module railvib._core (private: use the public modules)."""
 
+from typing import Any, final
+
+import numpy as np
+import numpy.typing as npt
+
+__all__ = [
+    "__version__",
+    "GRAVITY",
+    "RailvibError",
+    "SingularMatrixError",
+    "ConvergenceError",
+    "fe_track_receptance",
+    "fe_track_layout",
+    "TimeDomainSimulation",
+    "bem25d_solve",
+    "bem25d_lu_benchmark",
+    "Fe25dModel",
+]
+
 __version__: str
 GRAVITY: float
 
 class RailvibError(Exception): ...
 class SingularMatrixError(RailvibError): ...
 class ConvergenceError(RailvibError): ...
-
-import numpy as np
-import numpy.typing as npt
 
 def fe_track_receptance(
     params: dict[str, float],
@@ -20,11 +36,12 @@ def fe_track_receptance(
 ) -> npt.NDArray[np.complex128]: ...
 def fe_track_layout(params: dict[str, float]) -> tuple[list[float], list[float]]: ...
 
+@final
 class TimeDomainSimulation:
     """Time-domain pass-by (built in static equilibrium); see railvib.timedomain."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         track: dict[str, float],
         cars: list[dict[str, float]],
         contact_table: dict[str, npt.NDArray[np.float64]],
@@ -32,14 +49,14 @@ class TimeDomainSimulation:
         wheel_profiles: list[dict[str, object]],
         options: dict[str, object],
         joint: dict[str, float] | None = None,
-    ) -> None: ...
+    ) -> TimeDomainSimulation: ...
     def reserve(self, n_records: int) -> None: ...
     def advance(self, n_steps: int) -> None: ...
     @property
     def step(self) -> int: ...
     @property
     def n_dofs(self) -> tuple[int, int]: ...
-    def results(self) -> dict[str, object]: ...
+    def results(self) -> dict[str, Any]: ...
 
 def bem25d_solve(
     nodes: npt.NDArray[np.float64],
@@ -56,11 +73,12 @@ def bem25d_solve(
 ) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 def bem25d_lu_benchmark(n: int, repeats: int) -> float: ...
 
+@final
 class Fe25dModel:
     """An assembled 2.5D finite-element section; see railvib.ground.febe25d."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         nodes: npt.NDArray[np.float64],
         elements: list[list[int]],
         element_materials: list[int],
@@ -69,7 +87,7 @@ class Fe25dModel:
         springs: list[tuple[int, int, float, float, float, float]],
         masses: list[tuple[int, float]],
         fixed: list[tuple[int, int]],
-    ) -> None: ...
+    ) -> Fe25dModel: ...
     @property
     def n_dof(self) -> int: ...
     def solve(
