@@ -11,12 +11,12 @@ value and states the valid range.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 
-def _fail(name: str, value: Any, requirement: str) -> None:
+def _fail(name: str, value: Any, requirement: str) -> NoReturn:
     raise ValueError(f"{name} = {value!r}: {requirement}")
 
 

@@ -84,9 +84,9 @@ class HertzCoefficients(NamedTuple):
     xi : approach coefficient, delta0 = xi / (2 R0) * L^2 (the thesis tabulates xi/2).
     """
 
-    sigma1: np.ndarray
-    sigma2: np.ndarray
-    xi: np.ndarray
+    sigma1: np.ndarray | float
+    sigma2: np.ndarray | float
+    xi: np.ndarray | float
 
 
 def _axis_ratio_squared(ellipse_ratio: np.ndarray) -> np.ndarray:
@@ -302,7 +302,7 @@ def hertz(
     effective_radius = 1.0 / (curv_rolling + curv_transverse)
     curvature_ratio = curv_transverse / curv_rolling
     g = hertz_ellipse_ratio(curvature_ratio)
-    sigma1, sigma2, xi = hertz_coefficients(g)
+    sigma1, sigma2, xi = map(float, hertz_coefficients(g))
     length = (3.0 * load * effective_radius / (2.0 * e_prime)) ** (1.0 / 3.0)
     a = sigma1 * length
     b = sigma2 * length

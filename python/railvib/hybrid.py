@@ -262,11 +262,11 @@ def _copy_block(xs: np.ndarray, block) -> tuple[np.ndarray, float]:
         raise ValueError(f"block: selects {index.size} sleepers; must be one run of consecutive sleepers")
     xb = xs[index]
     if index.size > 1:
-        spacing = np.diff(xb)
-        if np.any(spacing <= 0) or np.ptp(spacing) > 1e-6 * spacing.mean():
-            raise ValueError(f"sleeper_x: the block's spacing varies from {spacing.min()!r} to "
-                             f"{spacing.max()!r} m; copies need evenly spaced sleepers")
-        spacing = float(spacing.mean())
+        gaps = np.diff(xb)
+        if np.any(gaps <= 0) or np.ptp(gaps) > 1e-6 * gaps.mean():
+            raise ValueError(f"sleeper_x: the block's spacing varies from {gaps.min()!r} to "
+                             f"{gaps.max()!r} m; copies need evenly spaced sleepers")
+        spacing = float(gaps.mean())
     elif xs.size > 1:
         spacing = float(np.min(np.abs(np.diff(xs))))
     else:
@@ -937,11 +937,11 @@ def ground_mobilities(ground, f, sleeper_x, receivers, component: str = "zz",
                                  getattr(ground, "slowest_wave_speed", None), frequency_step)
     f_eval = f if grid is None else grid
     key = cache.key(ground, f_eval, dx, dy, component, ground_options or {}) if cache else None
-    alpha = cache.get(key, shape=(f_eval.size, dx.size)) if cache else None
+    alpha = cache.get(key, shape=(f_eval.size, dx.size)) if cache and key else None
     if alpha is None:
         alpha = _evaluate_ground(ground, f_eval, dx, dy, component, ground_options or {},
                                  executor, progress)
-        if cache:
+        if cache and key:
             cache.put(key, alpha, cache.key_inputs(ground, f_eval, dx, dy, component, ground_options or {}))
     if grid is not None:
         if np.any(alpha == 0):
@@ -1298,7 +1298,7 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
                       f"time t_v = {t_v:.3g} s: the record misses part of the pass-by, and levels "
                       "normalised to t_v are too low; simulate a longer track or add force copies",
                       stacklevel=2)
-    passage = levels + passage_time_correction_db(T, train_length, speed) if t_v else None
+    passage = levels + passage_time_correction_db(T, train_length, speed) if t_v and train_length and speed else None
     if passage is not None:
         _finite_result(passage, "receiver_response: passage-time levels", axis_name="band",
                        cause=lambda: f"10 log10(T / t_v) with T = {T!r} s, t_v = {t_v!r} s")

@@ -17,6 +17,7 @@ reference in the axis label (the ``reference_label`` arguments).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Literal
 
 import numpy as np
 
@@ -38,7 +39,8 @@ _FIGSIZE_TWO_PANELS = (8.0, 6.5)
 _FIGSIZE_ONE_PANEL = (8.0, 4.5)
 
 
-def new_figure(figsize=_FIGSIZE_ONE_PANEL, *, layout: str | None = "constrained"):
+def new_figure(figsize=_FIGSIZE_ONE_PANEL, *,
+               layout: Literal["constrained", "compressed", "tight"] | None = "constrained"):
     """A new :class:`matplotlib.figure.Figure` of ``figsize`` (width, height) inches,
     made without pyplot: the backend is left alone and no figure is registered."""
     from matplotlib.figure import Figure

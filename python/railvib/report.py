@@ -40,6 +40,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -492,7 +493,7 @@ def write_foundation_report(results: FoundationResults, out_dir, *,
              "roughness.png", "roughness band levels over wavelength")
 
         files["summary.json"] = "inputs, key numbers, version"
-        summary = {
+        summary: dict[str, Any] = {
             "generator": REPORT_GENERATOR,
             "example": "foundation (CONVURT / Bakerloo line, thesis ch. 3.1-3.2.1)",
             "railvib_version": railvib.__version__,

@@ -749,7 +749,8 @@ def from_csv(path, name: str | None = None) -> RoughnessSpectrum:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path = {str(path)!r}: no such file")
-    wavelength, level = [], []
+    wavelength: list[float] = []
+    level: list[float] = []
     with path.open(newline="") as fh:
         for line_no, line in enumerate(fh, start=1):
             text = line.strip()

@@ -55,6 +55,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -64,6 +65,10 @@ from railvib import hybrid, spectra
 from railvib.io import REPORT_GENERATOR, _check_target, _out_path, atomic_folder, write_csv, write_json
 from railvib.io import remove_stale_temp_folders
 
+if TYPE_CHECKING:
+    from railvib.scenario import BuiltScenario, Scenario
+    from railvib.timedomain import PassBy
+
 __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report"]
 
 
@@ -71,9 +76,9 @@ __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report
 class ScenarioRun:
     """Everything a scenario run produced (and what produced it)."""
 
-    scenario: object
-    built: object
-    passby: object
+    scenario: Scenario
+    built: BuiltScenario
+    passby: PassBy
     response: hybrid.ReceiverResponse
     criteria: dict
     stage_seconds: dict
@@ -114,6 +119,7 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool
     r = response
     passage = passage and r.band_levels_passage is not None
     levels = r.band_levels_passage if passage else r.band_levels
+    assert levels is not None  # passage only when the response has passage levels
     basis = "normalised to t_v" if passage else "over T"
     out = {}
     bands = r.bands
@@ -147,6 +153,7 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool
         elif name == "iso2631_wm":
             aw = crit.weighted_rms_from_psd(r.frequency, r.psd, "wm", quantity="velocity")
             if passage:
+                assert r.passage_time is not None
                 aw = aw * np.sqrt(r.duration / r.passage_time)
             out[name] = {"description": f"ISO 2631-2:2003 Wm-weighted r.m.s. acceleration {basis}, m/s^2",
                          "values": aw}
@@ -381,7 +388,7 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
             if crit_cols:
                 write_csv(tmp / "criteria.csv", band_cols + crit_cols)
         if outputs.data == "npz":
-            arrays = {}
+            arrays: dict[str, Any] = {}
             if narrow is not None:
                 arrays.update(frequency=narrow["frequency"], psd=narrow["psd"],
                               nearest_sleeper_mobility=narrow["mobility"])
@@ -393,7 +400,8 @@ def write_run_report(run: ScenarioRun, out_dir) -> Path:
                 band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
                 band_levels=r.band_levels,
                 # Only for a moving train: a standing one has no passage time t_v.
-                **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),
+                **({} if r.band_levels_passage is None  # type: ignore[arg-type]
+                   else {"band_levels_passage": r.band_levels_passage}),
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
                 nearest_sleeper=nearest, loaded_sleeper_positions=r.sleeper_positions,
@@ -531,9 +539,10 @@ def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | Non
                           np.stack([r.band_levels, passage], axis=1), np.nan)
         var("velocity_level", levels, ("receiver", "basis", "band"), ref,
             "third-octave r.m.s. vertical velocity level", _FillValue=np.nan)
-        acc = [r.band_acceleration_levels()]
-        acc.append(r.band_acceleration_levels(passage=True) if r.passage_time else np.full_like(acc[0], np.nan))
-        acc = np.stack(acc, axis=1)
+        acc_bases = [r.band_acceleration_levels()]
+        acc_bases.append(r.band_acceleration_levels(passage=True) if r.passage_time
+                         else np.full_like(acc_bases[0], np.nan))
+        acc = np.stack(acc_bases, axis=1)
         var("acceleration_level", np.where(np.isfinite(acc), acc, np.nan), ("receiver", "basis", "band"),
             f"dB re {spectra.ACCELERATION_REF:g} m/s^2", "third-octave r.m.s. vertical acceleration level",
             _FillValue=np.nan)
@@ -640,7 +649,7 @@ def _html(summary: dict, figures: bool = True) -> str:
                     + "".join(f"<td>{rec['overall_weighted_level_db'][w]:.1f}</td>" for w in WEIGHTED_OVERALL)
                     + f"<td>{rec['band_of_maximum_hz']:g}</td><td>{html.escape(margins)}</td></tr>")
     lv = summary["levels"]
-    figures = "".join(f'<figure><img src="{name}" alt="{name}"><figcaption>{cap}</figcaption></figure>'
+    figures = "".join(f'<figure><img src="{name}" alt="{name}"><figcaption>{cap}</figcaption></figure>'  # type: ignore[assignment]
                       for name, cap in (("receiver_levels.png", "Receiver third-octave levels and criteria"),
                                         ("ground_mobility.png", "Ground transfer mobilities"),
                                         ("sleeper_forces.png", "Sleeper force time history"),

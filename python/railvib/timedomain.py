@@ -65,7 +65,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -309,7 +309,7 @@ class PassBy:
         Not compressed: zlib saves 8 % of the thesis pass-by's 125 MB and takes
         ten times as long (4.6 against 0.44 s).
         """
-        arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        arrays: dict[str, Any] = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         meta = dict(self.metadata, speed=self.speed, rails=self.rails)
         np.savez(path, **arrays, metadata=np.array(json.dumps(meta)))
 
@@ -331,7 +331,7 @@ class PassBy:
 
 def _per_rail_cars(train: Train, rails: int) -> list[dict]:
     share = 1.0 / rails
-    cars = []
+    cars: list[dict[str, Any]] = []
     for centre, car in zip(train.car_centres, train.cars):
         bs = car.bump_stop
         cars.append({
@@ -739,6 +739,7 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
     rail_values = None
     if isinstance(roughness, RoughnessSpectrum):
         ds = spectrum_spacing(roughness)
+        assert seeds is not None  # a roughness spectrum always draws seeds
         grid_x, rail_values = roughness.synthesise(length + 2 * ds, ds, seeds[0])
     elif roughness is not None:
         x_in, r_in = _explicit_profile("roughness", roughness)
@@ -784,6 +785,7 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
             if isinstance(wheel_roughness, RoughnessSpectrum):
                 ds = spectrum_spacing(wheel_roughness)
                 n_pts = int(math.ceil(circ / ds))
+                assert seeds is not None  # a roughness spectrum always draws seeds
                 _, prof = wheel_roughness.synthesise_periodic(circ, n_pts, seeds[1 + i])
             else:
                 arr = v.array("wheel_roughness", wheel_roughness, ndim=None)
@@ -847,13 +849,14 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
     if speed > 0.0:
         valid &= sleeper_x >= wheel_start.max() + speed * STARTUP_TIME + INFLUENCE_LENGTH
         valid &= sleeper_x <= wheel_start.min() + speed * t_end - INFLUENCE_LENGTH
-    metadata = {
+    metadata: dict[str, Any] = {
         "model": "railvib.timedomain: vertical multi-body train on an EB-rail FE track, Hertz contact, "
                  "Newmark + Newton",
         "railvib_version": __version__,
         "train": [{"name": c.name, "length": c.length, "total_mass": c.total_mass} for c in train.cars],
         "train_total_mass": train.total_mass,
-        "track_fe_params": {k: (float(val) if np.isscalar(val) else val) for k, val in params.items()},
+        "track_fe_params": {k: (float(val) if np.isscalar(val) else val)  # type: ignore[arg-type]
+                            for k, val in params.items()},
         "track_length": length, "dt": dt, "duration": t_end, "n_steps": n_steps,
         "front_position": front_position, "margin": margin, "seed": None if seed is None else str(seed),
         "roughness": repr(roughness) if not isinstance(roughness, tuple) else "explicit profile",
@@ -863,7 +866,7 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
                                              "shape": joint.shape},
         "joint_position_model": joint_x,
         "clamp": None if joint is None else vars(clamp),
-        "contact_c_h": float(table.c_h.flat[0]), "contact_damping_ratio": contact_damping_ratio,
+        "contact_c_h": float(table.c_h.item(0)), "contact_damping_ratio": contact_damping_ratio,
         "damping_reference_frequency": damping_reference_frequency, "beta": beta, "gamma": gamma,
         "newton_tolerance": newton_tolerance, "output_every": output_every,
         "constant_loads": bool(constant_loads),

@@ -577,7 +577,7 @@ FE_ELEMENT_LENGTH = 0.508
 FE_TRACK_LENGTH = 48.768
 
 
-def _fe_params(track: Track, element_length: float, length: float) -> dict:
+def _fe_params(track: Track, element_length: float, length: float) -> dict[str, float]:
     """The parameter dict of the Rust FE track (railvib._core) for ``track``.
 
     Loss factors are passed as hysteretic; dashpots are zero here (the
@@ -687,8 +687,8 @@ def fe_receptance(
     v.one_of("damping", damping, ("hysteretic", "viscous"))
     params = _fe_params(track, element_length, length)
     _check_fe_memory(track, params, f.size * max(1, np.size(response_distance)))
-    _, sleeper_x = _core.fe_track_layout(params)
-    sleeper_x = np.asarray(sleeper_x)
+    _, sleeper_list = _core.fe_track_layout(params)
+    sleeper_x = np.asarray(sleeper_list)
     middle = sleeper_x[np.argmin(np.abs(sleeper_x - 0.5 * params["length"]))]
     force_x = middle if position == "sleeper" else middle + 0.5 * track.sleeper_spacing
     scalar = np.ndim(response_distance) == 0

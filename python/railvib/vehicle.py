@@ -156,6 +156,7 @@ class Wheel:
         """sqrt(K_w / M_w) / (2 pi) of the mass-spring model, Hz (None for other models)."""
         if self.model != "mass_spring":
             return None
+        assert self.spring_stiffness is not None
         return math.sqrt(self.spring_stiffness / self.unsprung_mass) / (2.0 * math.pi)
 
 
@@ -299,6 +300,7 @@ def wheel_mobility(f, wheel: Wheel | Wheelset) -> np.ndarray:
     if model == "unsprung_mass":
         return unsprung_mass_mobility(f, wheel.unsprung_mass)
     if model == "mass_spring":
+        assert wheel.spring_stiffness is not None
         return mass_spring_mobility(f, wheel.unsprung_mass, wheel.spring_stiffness)
     rigid = WheelMode(natural_frequency=0.0, modal_mass=wheel.unsprung_mass, damping_ratio=0.0)
     return modal_mobility(f, (rigid,) + wheel.modes)
@@ -838,4 +840,4 @@ def test_train_3car(**overrides) -> Train:
 
 
 # pytest would collect a module-level function named test_*; it is not a test.
-test_train_3car.__test__ = False
+test_train_3car.__test__ = False  # type: ignore[attr-defined]

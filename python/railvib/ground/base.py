@@ -54,7 +54,8 @@ def surface_points(x, y) -> tuple[np.ndarray, np.ndarray]:
     xa = v.array("x", x, ndim=None)
     ya = v.array("y", y, ndim=None)
     try:
-        return tuple(np.broadcast_arrays(np.ravel(xa), np.ravel(ya)))
+        xb, yb = np.broadcast_arrays(np.ravel(xa), np.ravel(ya))
+        return xb, yb
     except ValueError:
         v._fail("y", f"array of shape {ya.shape}", f"must broadcast with x of shape {xa.shape}")
 

@@ -42,6 +42,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -363,7 +364,7 @@ class Model(GroundModel):
     load_node: int = 0
     load_elements: tuple = ()
     edge: str = "rayleigh"
-    edge_speed: object = None
+    edge_speed: Callable[[float], complex] | None = None
     surface_depth: float = 0.0
 
     def __post_init__(self) -> None:

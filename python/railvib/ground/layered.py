@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from scipy import optimize, special
@@ -80,7 +81,7 @@ _GROUP_SIZE = 64
 #: Bessel-matrix entries (nodes x distances) computed at once
 _BESSEL_BLOCK = 1 << 21
 #: (Bessel order, kernel mix) of each axisymmetric component, in units of 1/(2 pi)
-_ORDER_TERMS = {
+_ORDER_TERMS: dict[str, list[tuple[int, dict[str, complex]]]] = {
     "zz": [(0, {"zz": 1.0})],
     "rz": [(1, {"Lz": -1j})],
     "zr": [(1, {"zL": -1j})],
@@ -291,7 +292,7 @@ class LayeredHalfspace(GroundModel):
         return cps, css
 
     def _h_min(self) -> float | None:
-        h = [lay.thickness for lay in self.layers[:-1]]
+        h = [lay.thickness for lay in self.layers[:-1] if lay.thickness is not None]  # all have one
         return min(h) if h else None
 
     def _check_damping(self) -> float:
@@ -602,14 +603,14 @@ class LayeredHalfspace(GroundModel):
 
         # weighted integrands (frequencies x nodes) of every (component, order),
         # stacked per Bessel order; the closed-form parts are added per row
-        rows = {}
+        rows: dict[int, list[tuple[str, np.ndarray, np.ndarray | float]]] = {}
         for comp in comps:
             for order, mix in _ORDER_TERMS[comp]:
                 integrand = sum(cf * kern[key] for key, cf in mix.items()) * k
-                closed = 0.0
+                closed: np.ndarray | float = 0.0
                 if subtract:
-                    a0 = sum(cf * asym[key][0] for key, cf in mix.items())[:, None]
-                    a2 = sum(cf * asym[key][1] for key, cf in mix.items())[:, None]
+                    a0 = cast(np.ndarray, sum(cf * asym[key][0] for key, cf in mix.items()))[:, None]
+                    a2 = cast(np.ndarray, sum(cf * asym[key][1] for key, cf in mix.items()))[:, None]
                     if a > 0:
                         integrand = (integrand - a0) * load
                         closed = a0 * _disc_integral(order, r, a)[None, :]
@@ -658,11 +659,11 @@ class LayeredHalfspace(GroundModel):
             f_parts.append(np.full(nodes.size, i_f))
             kind_parts.append(np.zeros(nodes.size, dtype=np.int8))
             if contour:
-                for sign, kind in ((1.0, 1), (-1.0, 2)):
+                for sign, path_kind in ((1.0, 1), (-1.0, 2)):
                     k_parts.append(k_end + sign * 1j * t)
                     w_parts.append(sign * 1j * wt * 0.5)
                     f_parts.append(np.full(t.size, i_f))
-                    kind_parts.append(np.full(t.size, kind, dtype=np.int8))
+                    kind_parts.append(np.full(t.size, path_kind, dtype=np.int8))
         k = np.concatenate(k_parts)
         w = np.concatenate(w_parts)
         fidx = np.concatenate(f_parts)
@@ -694,8 +695,8 @@ class LayeredHalfspace(GroundModel):
             for order, mix in terms[comp]:
                 integrand = sum(cf * kern[key] for key, cf in mix.items()) * k
                 if subtract:
-                    a0 = sum(cf * asym[key][0] for key, cf in mix.items())
-                    a2 = sum(cf * asym[key][1] for key, cf in mix.items())
+                    a0 = cast(np.ndarray, sum(cf * asym[key][0] for key, cf in mix.items()))
+                    a2 = cast(np.ndarray, sum(cf * asym[key][1] for key, cf in mix.items()))
                     if a > 0:
                         integrand = (integrand - a0[fidx]) * load
                     else:
@@ -786,10 +787,10 @@ class LayeredHalfspace(GroundModel):
                     [np.zeros(nodes.size, dtype=np.int8)]
                 if contour:
                     # [k_end, inf) along ky = k_end +- 1j t (dky = +-1j dt)
-                    for sign, kind in ((1.0, 1), (-1.0, 2)):
+                    for sign, path_kind in ((1.0, 1), (-1.0, 2)):
                         parts_k.append(k_end + sign * 1j * t)
                         parts_w.append(sign * 1j * wt)
-                        parts_kind.append(np.full(t.size, kind, dtype=np.int8))
+                        parts_kind.append(np.full(t.size, path_kind, dtype=np.int8))
                 nk = sum(p.size for p in parts_k)
                 nodes_all.extend(parts_k)
                 w_all.extend(parts_w)

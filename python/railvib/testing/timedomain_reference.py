@@ -67,7 +67,11 @@ def reference_simulate(train, track, speed, duration, dt=1e-4, roughness=None, t
     rows, cols, kv, mv, cv = [], [], [], [], []
 
     def add(i, j, k=0.0, m=0.0, c=0.0):
-        rows.append(i), cols.append(j), kv.append(k), mv.append(m), cv.append(c)
+        rows.append(i)
+        cols.append(j)
+        kv.append(k)
+        mv.append(m)
+        cv.append(c)
 
     ke = _beam_k(le, track.rail.bending_stiffness)
     me = _beam_m(le, track.rail.mass_per_length)
@@ -79,19 +83,19 @@ def reference_simulate(train, track, speed, duration, dt=1e-4, roughness=None, t
                 add(d[a], d[b], ke[a, b], me[a, b], eta_r * ke[a, b] / w_ref)
     kb = track.support.stiffness
     cb = track.support.loss_factor * kb / w_ref
-    sleeper_dof = []
-    for s, node in enumerate(sleeper_nodes):
+    sleeper_dof_list: list[int] = []
+    for i_sleeper, node in enumerate(sleeper_nodes):
         if rigid:
-            dof = 2 * node
+            dof = int(2 * node)
         else:
-            dof = 2 * n_nodes + s
+            dof = 2 * n_nodes + i_sleeper
             kp = track.pad.stiffness
             cp = track.pad.loss_factor * kp / w_ref
             for i, j, sgn in ((2 * node, 2 * node, 1), (dof, dof, 1), (2 * node, dof, -1), (dof, 2 * node, -1)):
                 add(i, j, sgn * kp, 0.0, sgn * cp)
         add(dof, dof, kb, track.sleeper.mass, cb)
-        sleeper_dof.append(dof)
-    sleeper_dof = np.array(sleeper_dof)
+        sleeper_dof_list.append(dof)
+    sleeper_dof = np.array(sleeper_dof_list)
     shape = (n_t, n_t)
     K = sp.csc_matrix((kv, (rows, cols)), shape=shape)
     M = sp.csc_matrix((mv, (rows, cols)), shape=shape)
@@ -105,7 +109,7 @@ def reference_simulate(train, track, speed, duration, dt=1e-4, roughness=None, t
     Kv = np.zeros((n_v, n_v))
     Cv = np.zeros((n_v, n_v))
     gv = np.zeros(n_v)
-    wheel_dof = []
+    wheel_dof_list: list[int] = []
     for c, car in enumerate(train.cars):
         o = 10 * c
         Mv[o], Mv[o + 1] = share * car.body_mass, share * car.body_pitch_inertia
@@ -128,8 +132,8 @@ def reference_simulate(train, track, speed, duration, dt=1e-4, roughness=None, t
                 vec[[zb, tb, zw]] = [1.0, ax, -1.0]
                 Kv += share * car.primary.stiffness * np.outer(vec, vec)
                 Cv += share * car.primary.damping * np.outer(vec, vec)
-                wheel_dof.append(zw)
-    wheel_dof = np.array(wheel_dof)
+                wheel_dof_list.append(zw)
+    wheel_dof = np.array(wheel_dof_list)
     n_w = wheel_dof.size
     free = np.setdiff1d(np.arange(n_v), wheel_dof)
 
@@ -167,10 +171,10 @@ def reference_simulate(train, track, speed, duration, dt=1e-4, roughness=None, t
     N0 = load_matrix(x0)
     u = spla.spsolve(K.tocsc(), N0 @ loads)
     delta = (loads / c_h) ** (2.0 / 3.0)
-    zw = N0.T @ u + profile(x0) + delta
-    zf = np.linalg.solve(kff, gv[free] - Kv[np.ix_(free, wheel_dof)] @ zw)
+    z_wheel = N0.T @ u + profile(x0) + delta
+    zf = np.linalg.solve(kff, gv[free] - Kv[np.ix_(free, wheel_dof)] @ z_wheel)
     z = np.zeros(n_v)
-    z[free], z[wheel_dof] = zf, zw
+    z[free], z[wheel_dof] = zf, z_wheel
     k_h = 1.5 * c_h ** (2 / 3) * loads ** (1 / 3)
     alpha = 2 * contact_damping_ratio * np.sqrt(k_h * Mv[wheel_dof]) / loads
 
