@@ -58,6 +58,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import optimize, special
 
 from railvib import _validate as v
@@ -94,7 +95,7 @@ def _axis_ratio_squared(ellipse_ratio: np.ndarray) -> np.ndarray:
     return np.where(ellipse_ratio >= 1.0, 1.0 / ellipse_ratio**2, ellipse_ratio**2)
 
 
-def hertz_coefficients(ellipse_ratio) -> HertzCoefficients:
+def hertz_coefficients(ellipse_ratio: ArrayLike) -> HertzCoefficients:
     """sigma1, sigma2 and xi of the thesis eqs. 3.23 and 3.25 for g = a / b.
 
     Computed from complete elliptic integrals (scipy.special.ellipe,
@@ -131,7 +132,7 @@ def _curvature_ratio_long(p):
     return special.elliprd(0.0, 1.0, p) / special.elliprd(0.0, p, 1.0)
 
 
-def hertz_curvature_ratio(ellipse_ratio):
+def hertz_curvature_ratio(ellipse_ratio: ArrayLike):
     """Curvature ratio B / A (transverse / rolling) that gives the ellipse ratio g = a / b.
 
     B / A = (g^2 E(e) - K(e)) / (K(e) - E(e)) for g >= 1 (e^2 = 1 - 1/g^2),
@@ -163,7 +164,7 @@ def _solve_axis_ratio_squared(q: float) -> float:
     return math.exp(x)
 
 
-def hertz_ellipse_ratio(curvature_ratio):
+def hertz_ellipse_ratio(curvature_ratio: ArrayLike):
     """Ellipse ratio g = a / b for a curvature ratio B / A (inverse of :func:`hertz_curvature_ratio`).
 
     Parameters
@@ -234,7 +235,7 @@ class HertzContact:
     plane_strain_modulus: float
     max_pressure: float
 
-    def force(self, approach):
+    def force(self, approach: ArrayLike):
         """Nonlinear Hertz force c_h * max(delta, 0)^1.5 for an approach delta (m), N.
 
         Zero for delta <= 0 (loss of contact).  Vectorised.
@@ -317,7 +318,7 @@ def hertz(
     )
 
 
-def contact_mobility(f, stiffness: float) -> np.ndarray:
+def contact_mobility(f: ArrayLike, stiffness: float) -> np.ndarray:
     """Mobility of the linearised contact spring, Y_c = 1j omega / K_H (eq. 3.22), m/s/N.
 
     Parameters
@@ -341,7 +342,8 @@ def _complex_on(name: str, value, f: np.ndarray) -> np.ndarray:
                          "(frequency must be the last axis)") from None
 
 
-def _force_per_roughness(f, rail_mobility, wheel_mobility, contact_mobility_):
+def _force_per_roughness(f, rail_mobility, wheel_mobility,
+                         contact_mobility_) -> tuple[np.ndarray, np.ndarray]:
     f = v.frequencies("f", f)
     total = (_complex_on("rail_mobility", rail_mobility, f)
              + _complex_on("wheel_mobility", wheel_mobility, f)
@@ -352,7 +354,8 @@ def _force_per_roughness(f, rail_mobility, wheel_mobility, contact_mobility_):
     return f, 1j * 2.0 * np.pi * f / total
 
 
-def contact_force(f, rail_mobility, wheel_mobility, contact_mobility, roughness=1.0) -> np.ndarray:
+def contact_force(f: ArrayLike, rail_mobility: ArrayLike, wheel_mobility: ArrayLike,
+                  contact_mobility: ArrayLike, roughness: ArrayLike = 1.0) -> np.ndarray:
     """Dynamic contact force F = 1j omega r / (Y_r + Y_w + Y_c) (thesis eq. 3.14), N.
 
     Parameters
@@ -378,7 +381,8 @@ def contact_force(f, rail_mobility, wheel_mobility, contact_mobility, roughness=
     return h * _complex_on("roughness", roughness, f)
 
 
-def contact_force_psd(f, rail_mobility, wheel_mobility, contact_mobility, roughness_psd) -> np.ndarray:
+def contact_force_psd(f: ArrayLike, rail_mobility: ArrayLike, wheel_mobility: ArrayLike,
+                      contact_mobility: ArrayLike, roughness_psd: ArrayLike) -> np.ndarray:
     """One-sided PSD of the contact force, |1j omega / (Y_r + Y_w + Y_c)|^2 S_r, N^2/Hz.
 
     Parameters
@@ -396,7 +400,8 @@ def contact_force_psd(f, rail_mobility, wheel_mobility, contact_mobility, roughn
 
 
 def contact_force_band_levels(
-    f, rail_mobility, wheel_mobility, contact_mobility, roughness_psd, bands: spectra.ThirdOctaveBands
+    f: ArrayLike, rail_mobility: ArrayLike, wheel_mobility: ArrayLike, contact_mobility: ArrayLike,
+    roughness_psd: ArrayLike, bands: spectra.ThirdOctaveBands,
 ) -> np.ndarray:
     """Third-octave band levels of the contact force, dB re 1 N.
 

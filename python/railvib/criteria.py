@@ -79,6 +79,7 @@ from types import MappingProxyType
 from typing import Mapping, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import signal
 
 from railvib import _validate as v
@@ -207,7 +208,7 @@ def _weighting_parameters(weighting: str | WeightingParameters) -> WeightingPara
     return ISO8041_WEIGHTINGS[key]
 
 
-def frequency_weighting(f, weighting: str | WeightingParameters = "wm") -> np.ndarray:
+def frequency_weighting(f: ArrayLike, weighting: str | WeightingParameters = "wm") -> np.ndarray:
     """Complex frequency response of an ISO 8041:2005 weighting (acceleration input).
 
     Implements ISO 8041:2005 clause 5.6 / Table 3 (the same definitions as
@@ -242,12 +243,12 @@ def frequency_weighting(f, weighting: str | WeightingParameters = "wm") -> np.nd
     return p.gain * h
 
 
-def frequency_weighting_magnitude_db(f, weighting: str | WeightingParameters = "wm") -> np.ndarray:
+def frequency_weighting_magnitude_db(f: ArrayLike, weighting: str | WeightingParameters = "wm") -> np.ndarray:
     """20 log10 |W(f)| of an ISO 8041 weighting, dB (re unweighted)."""
     return 20.0 * np.log10(np.abs(frequency_weighting(f, weighting)))
 
 
-def wm_weighting(f) -> np.ndarray:
+def wm_weighting(f: ArrayLike) -> np.ndarray:
     """Complex Wm weighting of ISO 2631-2:2003 (Annex A), acceleration input.
 
     Parameters from ISO 8041:2005 Table 3: f1 = 10^-0.1 Hz (0.794 Hz),
@@ -267,7 +268,7 @@ def wm_weighting(f) -> np.ndarray:
     return frequency_weighting(f, "wm")
 
 
-def wm_weighting_magnitude_db(f) -> np.ndarray:
+def wm_weighting_magnitude_db(f: ArrayLike) -> np.ndarray:
     """20 log10 |Wm(f)|, dB.
 
     E.g. -1.59 dB at 1 Hz; at the exact band centres of ISO 8041-1:2017
@@ -332,7 +333,8 @@ def _signal_for(t, x, name: str) -> tuple[np.ndarray, float]:
     return x, dt
 
 
-def apply_weighting(t, x, weighting: str | WeightingParameters = "wm", method: str = "iir") -> np.ndarray:
+def apply_weighting(t: ArrayLike, x: ArrayLike, weighting: str | WeightingParameters = "wm",
+                    method: str = "iir") -> np.ndarray:
     """Frequency-weight a time history (last axis) with an ISO 8041 weighting.
 
     Parameters
@@ -357,7 +359,7 @@ def apply_weighting(t, x, weighting: str | WeightingParameters = "wm", method: s
     return np.fft.irfft(np.fft.rfft(x, axis=-1) * frequency_weighting(f, weighting), n, axis=-1)
 
 
-def weighted_rms_from_psd(f, psd, weighting: str | WeightingParameters = "wm",
+def weighted_rms_from_psd(f: ArrayLike, psd: ArrayLike, weighting: str | WeightingParameters = "wm",
                           quantity: str = "velocity") -> np.ndarray:
     """Overall frequency-weighted r.m.s. acceleration, m/s^2, from a one-sided PSD.
 
@@ -426,7 +428,7 @@ def _combined_curve_acc(f: np.ndarray) -> np.ndarray:
     return np.where(f <= 2.0, _XY_PLATEAU, np.where(f <= 8.0, ramp, 6.25e-4 * f))
 
 
-def iso2631_base_curve(f, axis: str = "z", quantity: str = "velocity",
+def iso2631_base_curve(f: ArrayLike, axis: str = "z", quantity: str = "velocity",
                        multiplying_factor: float | str = 1.0) -> np.ndarray:
     """ISO 2631-2:1989 base curve (building vibration, 1-80 Hz), third-octave r.m.s.
 
@@ -619,17 +621,17 @@ def fta_event_class(events_per_day: float) -> str:
     return "occasional" if n >= 30 else "infrequent"
 
 
-def velocity_to_vdb(velocity_rms) -> np.ndarray:
+def velocity_to_vdb(velocity_rms: ArrayLike) -> np.ndarray:
     """FTA vibration velocity level L_v = 20 log10(v_rms / 1 micro-inch/s), VdB (v in m/s)."""
     return 20.0 * np.log10(np.abs(np.asarray(velocity_rms, dtype=float)) / FTA_VELOCITY_REF)
 
 
-def vdb_to_velocity(level_vdb) -> np.ndarray:
+def vdb_to_velocity(level_vdb: ArrayLike) -> np.ndarray:
     """Inverse of :func:`velocity_to_vdb`: r.m.s. velocity in m/s."""
     return FTA_VELOCITY_REF * 10.0 ** (np.asarray(level_vdb, dtype=float) / 20.0)
 
 
-def a_weighting_db(f) -> np.ndarray:
+def a_weighting_db(f: ArrayLike) -> np.ndarray:
     """A-weighting of IEC 61672-1:2013 (Annex E, eq. E.6), dB, normalised to 0 dB at 1 kHz.
 
     Reproduces the standard's table of A-weighting values at the exact
@@ -652,7 +654,7 @@ def a_weighting_db(f) -> np.ndarray:
 _FTA_GBN_K = MappingProxyType({"low": -50.0, "typical": -35.0, "high": -20.0})
 
 
-def fta_ground_borne_noise(level_vdb, spectrum: str = "typical") -> np.ndarray:
+def fta_ground_borne_noise(level_vdb: ArrayLike, spectrum: str = "typical") -> np.ndarray:
     """A-weighted ground-borne noise from the floor vibration level, FTA (2018) general assessment.
 
     ``L_A = L_v + K`` with L_v in VdB re 1 micro-inch/s and L_A in dBA re 20 micro-Pa;
@@ -670,7 +672,8 @@ def fta_ground_borne_noise(level_vdb, spectrum: str = "typical") -> np.ndarray:
     return np.asarray(level_vdb, dtype=float) + _FTA_GBN_K[spectrum]
 
 
-def fta_ground_borne_noise_from_bands(band_centres, level_vdb_bands, radiation_adjustment_db: float = 0.0):
+def fta_ground_borne_noise_from_bands(band_centres: ArrayLike, level_vdb_bands: ArrayLike,
+                                      radiation_adjustment_db: float = 0.0):
     """A-weighted ground-borne noise from third-octave floor-vibration levels (FTA detailed analysis).
 
     ``L_A = 10 log10 sum_i 10^((L_v,i + K_rad + A(f_i)) / 10)`` with L_v,i in
@@ -718,7 +721,7 @@ def _kb_band_corners(working_range: str) -> tuple[float, float]:
     return _KB_BAND_CORNER * f_u, f_o / _KB_BAND_CORNER
 
 
-def kb_weighting(f, working_range: str | None = None) -> np.ndarray:
+def kb_weighting(f: ArrayLike, working_range: str | None = None) -> np.ndarray:
     """DIN 4150-2:1999 KB frequency weighting, complex, applied to velocity.
 
     ``H_KB(f) = (1j f / f0) / (1 + 1j f / f0) = 1 / (1 - 1j f0 / f)`` with
@@ -766,7 +769,8 @@ def _kb_sos(fs: float, working_range: str | None) -> np.ndarray:
     return signal.zpk2sos(zd, pd, kd)
 
 
-def kb_weighted_velocity(t, velocity, method: str = "iir", working_range: str | None = "building") -> np.ndarray:
+def kb_weighted_velocity(t: ArrayLike, velocity: ArrayLike, method: str = "iir",
+                         working_range: str | None = "building") -> np.ndarray:
     """KB(t): velocity (m/s) weighted with :func:`kb_weighting` (same ``working_range``).
 
     ``working_range="building"`` (default): the KB signal of the DIN 45669-1
@@ -786,7 +790,7 @@ def kb_weighted_velocity(t, velocity, method: str = "iir", working_range: str | 
     return signal.sosfilt(_kb_sos(1.0 / dt, working_range), x, axis=-1)
 
 
-def running_rms(t, x, tau: float) -> np.ndarray:
+def running_rms(t: ArrayLike, x: ArrayLike, tau: float) -> np.ndarray:
     """Exponential running r.m.s. ``sqrt( (1/tau) int_0^t exp(-(t - xi)/tau) x(xi)^2 dxi )``.
 
     Discretised exactly for a piecewise-constant x^2 held over each sample
@@ -801,7 +805,7 @@ def running_rms(t, x, tau: float) -> np.ndarray:
     return np.sqrt(np.maximum(ms, 0.0))
 
 
-def kb_f(t, velocity, tau: float = _KB_TAU, method: str = "iir",
+def kb_f(t: ArrayLike, velocity: ArrayLike, tau: float = _KB_TAU, method: str = "iir",
          working_range: str | None = "building") -> np.ndarray:
     """DIN 4150-2:1999 KB_F(t): KB-weighted velocity, running r.m.s. with tau = 0.125 s.
 
@@ -826,7 +830,7 @@ def kb_f(t, velocity, tau: float = _KB_TAU, method: str = "iir",
     return running_rms(t, kb_weighted_velocity(t, velocity, method=method, working_range=working_range), tau)
 
 
-def kb_fmax(t, velocity, tau: float = _KB_TAU, method: str = "iir",
+def kb_fmax(t: ArrayLike, velocity: ArrayLike, tau: float = _KB_TAU, method: str = "iir",
             working_range: str | None = "building") -> np.ndarray:
     """DIN 4150-2:1999 KB_Fmax (maximale bewertete Schwingstaerke): maximum of
     :func:`kb_f` over the record (last axis), m/s.
@@ -844,7 +848,8 @@ def kb_fmax(t, velocity, tau: float = _KB_TAU, method: str = "iir",
 # ---------------------------------------------------------------------------
 
 
-def vdv(t, acceleration, weighting: str | WeightingParameters | None = "wb", method: str = "iir") -> np.ndarray:
+def vdv(t: ArrayLike, acceleration: ArrayLike, weighting: str | WeightingParameters | None = "wb",
+        method: str = "iir") -> np.ndarray:
     """Vibration dose value ``VDV = ( int a_w(t)^4 dt )^(1/4)``, m/s^1.75.
 
     ISO 2631-1:1997 clause 6.3.2 eq. (8); BS 6472-1:2008 evaluates it with the

@@ -51,6 +51,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 import scipy.fft as sfft
 
 from railvib import _validate as v
@@ -93,13 +94,13 @@ def _uniform_time(time) -> tuple[np.ndarray, float]:
     return t, dt
 
 
-def record_duration(time) -> float:
+def record_duration(time: ArrayLike) -> float:
     """Duration T = n_time * dt of a uniformly sampled record, s (the T of eq. 2.28)."""
     t, dt = _uniform_time(time)
     return t.size * dt
 
 
-def force_spectra(time, forces, n_fft: int | None = None, sided: str = "one",
+def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, sided: str = "one",
                   workers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Complex spectra of real sleeper-force histories (thesis eq. 2.27), zero-padded.
 
@@ -165,8 +166,8 @@ def _copies(name: str, value) -> int:
     return int(value)
 
 
-def replicate_sleeper_forces(time, forces, sleeper_x, speed: float, copies_after: int = 1,
-                             copies_before: int = 0, block=None):
+def replicate_sleeper_forces(time: ArrayLike, forces: ArrayLike, sleeper_x: ArrayLike, speed: float,
+                             copies_after: int = 1, copies_before: int = 0, block=None):
     """A longer pass-by from copies of a block of sleeper forces (thesis ch. 2.3.1).
 
     A train at constant ``speed`` loads a sleeper a distance L further along
@@ -426,7 +427,7 @@ def _overflow_cause(F=None, Y=None, T=None, S=None):
     return cause
 
 
-def cross_spectral_matrix(F, T: float) -> np.ndarray:
+def cross_spectral_matrix(F: ArrayLike, T: float) -> np.ndarray:
     """Force cross-spectral matrix S_FF (thesis eqs. 2.28-2.29), first index conjugated.
 
     ``S[k, i, j] = conj(F[i, k]) F[j, k] / T``, N^2/Hz: one-sided when F comes
@@ -459,8 +460,9 @@ def _outer_products(F: np.ndarray) -> np.ndarray:
     return np.conj(Ft)[:, :, None] * Ft[:, None, :]
 
 
-def averaged_cross_spectral_matrix(forces, fs: float, nperseg: int | None = None, noverlap: int | None = None,
-                                   window="hann", detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
+def averaged_cross_spectral_matrix(forces: ArrayLike, fs: float, nperseg: int | None = None,
+                                   noverlap: int | None = None, window="hann",
+                                   detrend: str | bool = "constant") -> tuple[np.ndarray, np.ndarray]:
     """Averaged (Welch) one-sided force cross-spectral matrix, scipy.signal.csd scaling.
 
     ``S[k, i, j]`` equals ``scipy.signal.csd(forces[i], forces[j], fs, window,
@@ -522,7 +524,7 @@ def averaged_cross_spectral_matrix(forces, fs: float, nperseg: int | None = None
     return np.fft.rfftfreq(nperseg, 1.0 / fs), S
 
 
-def receiver_spectrum(F, Y, workers: int | None = None) -> np.ndarray:
+def receiver_spectrum(F: ArrayLike, Y: ArrayLike, workers: int | None = None) -> np.ndarray:
     """Receiver velocity spectrum ``V = sum_i Y_i F_i`` (thesis eq. 2.24), m/s/Hz
     (times sqrt(w_k) for one-sided F).
 
@@ -584,8 +586,8 @@ def _rank1_sum(F: np.ndarray, Y: np.ndarray, workers: int) -> np.ndarray:
     return out.reshape(lead + (n_f,))
 
 
-def receiver_psd(F, Y, T: float | None = None, method: str = "rank1", *, S_FF=None,
-                 chunk: int = 32, workers: int | None = None) -> np.ndarray:
+def receiver_psd(F: ArrayLike, Y: ArrayLike, T: float | None = None, method: str = "rank1", *,
+                 S_FF: ArrayLike | None = None, chunk: int = 32, workers: int | None = None) -> np.ndarray:
     """Receiver velocity PSD ``S_ww = Y^H S_FF Y`` (thesis eq. 2.26), (m/s)^2/Hz.
 
     Parameters
@@ -669,7 +671,7 @@ def _quadratic_form(S: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return q.real.reshape(lead + (S.shape[0],))
 
 
-def receiver_velocity(F, Y, n_time: int, dt: float, sided: str = "one") -> np.ndarray:
+def receiver_velocity(F: ArrayLike, Y: ArrayLike, n_time: int, dt: float, sided: str = "one") -> np.ndarray:
     """Receiver velocity history from ``sum_i Y_i F_i`` (eq. 2.24 in time), m/s.
 
     Inverse of the :func:`force_spectra` scaling: ``v = irfft(V / (sqrt(w_k) dt))``
@@ -686,7 +688,7 @@ def receiver_velocity(F, Y, n_time: int, dt: float, sided: str = "one") -> np.nd
     return velocity_from_spectrum(receiver_spectrum(F, Y), n_time, dt, sided)
 
 
-def velocity_from_spectrum(V, n_time: int, dt: float, sided: str = "one") -> np.ndarray:
+def velocity_from_spectrum(V: ArrayLike, n_time: int, dt: float, sided: str = "one") -> np.ndarray:
     """Velocity history from a receiver spectrum ``V = sum_i Y_i F_i`` on the
     whole grid 0 .. n_time // 2 (:func:`receiver_spectrum`), m/s; the inverse
     transform of :func:`receiver_velocity`."""
@@ -700,7 +702,7 @@ def velocity_from_spectrum(V, n_time: int, dt: float, sided: str = "one") -> np.
     return sfft.irfft(V / scale, n_time, axis=-1)
 
 
-def acceleration_psd(f, velocity_psd) -> np.ndarray:
+def acceleration_psd(f: ArrayLike, velocity_psd: ArrayLike) -> np.ndarray:
     """Acceleration PSD from velocity PSD: ``(2 pi f)^2 S_v``, (m/s^2)^2/Hz."""
     f = v.array("f", f, non_negative_values=True)
     p = np.asarray(velocity_psd, dtype=float)
@@ -709,7 +711,8 @@ def acceleration_psd(f, velocity_psd) -> np.ndarray:
     return (2 * np.pi * f) ** 2 * p
 
 
-def band_velocity_levels(f, psd, bands: spectra.ThirdOctaveBands, reference: float = spectra.VELOCITY_REF):
+def band_velocity_levels(f: ArrayLike, psd: ArrayLike, bands: spectra.ThirdOctaveBands,
+                         reference: float = spectra.VELOCITY_REF):
     """Band r.m.s. velocity levels, dB re ``reference`` (1e-9 m/s default; 5e-8 m/s is
     ``spectra.VELOCITY_REF_5E8``), from a one-sided velocity PSD (railvib.spectra.band_levels).
 
@@ -721,7 +724,7 @@ def band_velocity_levels(f, psd, bands: spectra.ThirdOctaveBands, reference: flo
     return spectra.band_levels(f, psd, bands, reference)
 
 
-def band_acceleration_levels(f, velocity_psd, bands: spectra.ThirdOctaveBands,
+def band_acceleration_levels(f: ArrayLike, velocity_psd: ArrayLike, bands: spectra.ThirdOctaveBands,
                              reference: float = spectra.ACCELERATION_REF):
     """Band r.m.s. acceleration levels, dB re ``reference`` (1e-6 m/s^2), from a velocity PSD
     (every band must hold a frequency of ``f``, as in :func:`band_velocity_levels`)."""
@@ -729,7 +732,7 @@ def band_acceleration_levels(f, velocity_psd, bands: spectra.ThirdOctaveBands,
     return spectra.band_levels(f, acceleration_psd(f, velocity_psd), bands, reference)
 
 
-def require_band_frequencies(f, bands: spectra.ThirdOctaveBands) -> None:
+def require_band_frequencies(f: ArrayLike, bands: spectra.ThirdOctaveBands) -> None:
     """ValueError unless every band holds at least one of the frequencies ``f``, Hz
     (:func:`railvib.spectra.bands_without_frequencies`); the message names the
     bands and the frequency spacing."""
@@ -872,7 +875,7 @@ GROUND_MAX_FREQUENCY_STEP = 0.25
 GROUND_CHUNK = 8
 
 
-def ground_frequency_grid(f, max_distance: float, slowest_wave_speed: float | None,
+def ground_frequency_grid(f: ArrayLike, max_distance: float, slowest_wave_speed: float | None,
                           step: float | None = None) -> np.ndarray | None:
     """The frequencies at which :func:`ground_mobilities` evaluates the ground, Hz.
 
@@ -901,7 +904,7 @@ def ground_frequency_grid(f, max_distance: float, slowest_wave_speed: float | No
     return grid if grid.size < f.size else None
 
 
-def ground_mobilities(ground, f, sleeper_x, receivers, component: str = "zz",
+def ground_mobilities(ground, f: ArrayLike, sleeper_x: ArrayLike, receivers: ArrayLike, component: str = "zz",
                       ground_options: dict | None = None, frequency_step: float | None = None,
                       progress=None, executor=None, cache: GroundCache | None = None) -> np.ndarray:
     """Transfer mobilities from each sleeper (at (x_i, 0)) to each receiver, m/s/N.
@@ -1169,7 +1172,7 @@ def _finite_levels(levels: np.ndarray, bands: spectra.ThirdOctaveBands) -> np.nd
     return levels
 
 
-def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: float = 250.0,
+def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0, fmax: float = 250.0,
                       reference: float = spectra.VELOCITY_REF, n_fft: int | None = None,
                       train_length: float | None = None, speed: float | None = None,
                       component: str = "zz", duration: float | None = None,

@@ -31,9 +31,10 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Callable, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 from railvib import spectra
@@ -168,7 +169,7 @@ class RoughnessSpectrum:
 
     # -- PSD ------------------------------------------------------------------
 
-    def psd_wavenumber(self, spatial_frequency, extrapolate: bool = False) -> np.ndarray:
+    def psd_wavenumber(self, spatial_frequency: ArrayLike, extrapolate: bool = False) -> np.ndarray:
         """One-sided PSD of the roughness over spatial frequency, m^2/(cycle/m).
 
         Parameters
@@ -187,7 +188,7 @@ class RoughnessSpectrum:
         n = v.array("spatial_frequency", spatial_frequency, ndim=None, non_negative_values=True)
         return _evaluate_pieces(self._pieces, n, extrapolate)
 
-    def psd_frequency(self, f, speed: float, extrapolate: bool = False) -> np.ndarray:
+    def psd_frequency(self, f: ArrayLike, speed: float, extrapolate: bool = False) -> np.ndarray:
         """One-sided PSD of the roughness over time frequency at a train speed, m^2/Hz.
 
         ``S_f(f) = S_n(f / speed) / speed``, so that the integral over f equals
@@ -223,7 +224,7 @@ class RoughnessSpectrum:
         """Root mean square of the roughness over the whole spectrum, m."""
         return math.sqrt(self.mean_square())
 
-    def integral(self, lower, upper) -> np.ndarray:
+    def integral(self, lower: ArrayLike, upper: ArrayLike) -> np.ndarray:
         """Integral of :meth:`psd_wavenumber` from ``lower`` to ``upper`` cycles/m, m^2.
 
         Exact for the piecewise power law (no quadrature).  ``lower`` and
@@ -605,7 +606,7 @@ ORE_OMEGA_C = 0.8246
 ORE_OMEGA_R = 0.0206
 
 
-def ore_psd(omega, level: str | float = "low", two_sided: bool = False) -> np.ndarray:
+def ore_psd(omega: ArrayLike, level: str | float = "low", two_sided: bool = False) -> np.ndarray:
     """ORE B176 vertical track irregularity PSD over angular spatial frequency.
 
     ``S(Omega) = A Omega_c^2 / ((Omega^2 + Omega_r^2) (Omega^2 + Omega_c^2))``
@@ -734,9 +735,10 @@ def ore_spectrum(level: str | float = "low", min_wavelength: float = 0.04,
     return from_psd(psd_cycles, min_wavelength, max_wavelength, name=f"ORE B176 ({label})")
 
 
-def from_table(wavelength, level, name: str = "") -> RoughnessSpectrum:
+def from_table(wavelength: ArrayLike, level: ArrayLike, name: str = "") -> RoughnessSpectrum:
     """A user table of third-octave band levels (wavelength m, level dB re 1 um)."""
-    return RoughnessSpectrum(wavelength, level, name)
+    # RoughnessSpectrum.__post_init__ validates both and converts them to arrays
+    return RoughnessSpectrum(cast(np.ndarray, wavelength), cast(np.ndarray, level), name)
 
 
 def from_csv(path, name: str | None = None) -> RoughnessSpectrum:
@@ -838,7 +840,7 @@ class RailJoint:
         """Total change of slope across the joint for the angled shape, rad (0 for cosine)."""
         return 4.0 * self.dip_depth / self.dip_length if self.shape == "angled" else 0.0
 
-    def profile(self, x) -> np.ndarray:
+    def profile(self, x: ArrayLike) -> np.ndarray:
         """Vertical geometric irregularity of the joint at positions x, m (positive = dip)."""
         x = v.array("x", x, ndim=None)
         u = (x - self.position) / self.dip_length  # -1/2 .. 1/2 over the dip
@@ -849,7 +851,7 @@ class RailJoint:
             d = self.dip_depth * (1.0 - 2.0 * np.abs(u))
         return np.where(inside, d, 0.0)
 
-    def slope(self, x) -> np.ndarray:
+    def slope(self, x: ArrayLike) -> np.ndarray:
         """Slope d(profile)/dx at positions x, 1 (for the angled shape, 0 exactly at the joint)."""
         x = v.array("x", x, ndim=None)
         u = (x - self.position) / self.dip_length

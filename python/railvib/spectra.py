@@ -101,7 +101,7 @@ def third_octave_bands(fmin: float, fmax: float) -> ThirdOctaveBands:
     return ThirdOctaveBands(centre, centre / _BAND_RATIO_EDGE, centre * _BAND_RATIO_EDGE)
 
 
-def nominal_frequency(centre: np.ndarray) -> np.ndarray:
+def nominal_frequency(centre: ArrayLike) -> np.ndarray:
     """Nominal third-octave frequencies (1, 1.25, 1.6, 2, 2.5, 3.15, 4, 5, 6.3, 8 x 10^n), Hz."""
     centre = np.asarray(centre, dtype=float)
     decade = np.floor(np.log10(centre) + 1e-9)
@@ -110,7 +110,7 @@ def nominal_frequency(centre: np.ndarray) -> np.ndarray:
     return _NOMINAL[mantissa_index % 10] * 10.0 ** decade
 
 
-def band_power(f: np.ndarray, psd_values: np.ndarray, bands: ThirdOctaveBands) -> np.ndarray:
+def band_power(f: ArrayLike, psd_values: ArrayLike, bands: ThirdOctaveBands) -> np.ndarray:
     """Integrate a one-sided narrow-band PSD over each band (energy-conserving).
 
     The PSD is taken as piecewise linear between the given frequencies; its
@@ -165,7 +165,7 @@ def _partial_segment(f: np.ndarray, p: np.ndarray, i: int, a: float, b: float) -
     return (b - a) * ((1.0 - t) * p[..., i] + t * p[..., i + 1])
 
 
-def bands_without_frequencies(f: np.ndarray, bands: ThirdOctaveBands) -> np.ndarray:
+def bands_without_frequencies(f: ArrayLike, bands: ThirdOctaveBands) -> np.ndarray:
     """Indices of the bands that hold none of the (increasing) frequencies ``f``, Hz.
 
     :func:`band_power` gives such a band zero power (outside ``f[0]..f[-1]``,
@@ -179,20 +179,20 @@ def bands_without_frequencies(f: np.ndarray, bands: ThirdOctaveBands) -> np.ndar
 
 
 def band_levels(
-    f: np.ndarray, psd_values: np.ndarray, bands: ThirdOctaveBands, reference: float
+    f: ArrayLike, psd_values: ArrayLike, bands: ThirdOctaveBands, reference: float
 ) -> np.ndarray:
     """Band levels in dB re ``reference``: 10 log10(band mean square / reference^2)."""
     return db_power(band_power(f, psd_values, bands), reference)
 
 
-def db_power(power: np.ndarray, reference: float) -> np.ndarray:
+def db_power(power: ArrayLike, reference: float) -> np.ndarray:
     """10 log10(power / reference^2) for a mean-square quantity; 0 power gives -inf."""
     reference = v.positive("reference", reference)
     with np.errstate(divide="ignore"):
         return 10.0 * np.log10(np.asarray(power, dtype=float) / reference**2)
 
 
-def db_amplitude(amplitude: np.ndarray, reference: float) -> np.ndarray:
+def db_amplitude(amplitude: ArrayLike, reference: float) -> np.ndarray:
     """20 log10(|amplitude| / reference) for an RMS or complex amplitude."""
     reference = v.positive("reference", reference)
     with np.errstate(divide="ignore"):
@@ -214,13 +214,13 @@ def energy_sum_db(levels_db: ArrayLike, axis: int | None = -1) -> np.ndarray:
         return 10.0 * np.log10(np.sum(10.0 ** (levels / 10.0), axis=axis))
 
 
-def from_db_power(level: np.ndarray, reference: float) -> np.ndarray:
+def from_db_power(level: ArrayLike, reference: float) -> np.ndarray:
     """Mean square from a level: reference^2 * 10^(level / 10)."""
     reference = v.positive("reference", reference)
     return reference**2 * 10.0 ** (np.asarray(level, dtype=float) / 10.0)
 
 
-def psd(x: np.ndarray, fs: float, nperseg: int | None = None, window: str = "hann"):
+def psd(x: ArrayLike, fs: float, nperseg: int | None = None, window: str = "hann"):
     """One-sided PSD of a real signal by Welch's method (scipy.signal.welch).
 
     Returns ``(f, Pxx)`` with f in Hz and Pxx in units^2/Hz; the integral of Pxx
@@ -231,7 +231,7 @@ def psd(x: np.ndarray, fs: float, nperseg: int | None = None, window: str = "han
     return signal.welch(x, fs=fs, window=window, nperseg=nperseg, scaling="density", axis=-1)
 
 
-def csd(x: np.ndarray, y: np.ndarray, fs: float, nperseg: int | None = None, window: str = "hann"):
+def csd(x: ArrayLike, y: ArrayLike, fs: float, nperseg: int | None = None, window: str = "hann"):
     """One-sided cross-spectral density S_xy = E[conj(X) Y] (scipy.signal.csd).
 
     The first signal is conjugated, as in thesis eq. 2.28.  Returns ``(f, Pxy)``.

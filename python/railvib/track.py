@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 
@@ -284,7 +285,7 @@ def _check_track(track: object) -> Track:
     return track
 
 
-def support_dynamic_stiffness(track: Track, f) -> np.ndarray:
+def support_dynamic_stiffness(track: Track, f: ArrayLike) -> np.ndarray:
     """Dynamic stiffness of one support (pad - sleeper mass - support), N/m.
 
     Thesis eq. 3.13: ``K = Kp (Kb - w^2 ms) / (Kp + Kb - w^2 ms)`` with the
@@ -313,7 +314,7 @@ def support_dynamic_stiffness(track: Track, f) -> np.ndarray:
     return k_pad * lower / (k_pad + lower)
 
 
-def bed_stiffness_per_length(track: Track, f) -> np.ndarray:
+def bed_stiffness_per_length(track: Track, f: ArrayLike) -> np.ndarray:
     """Stiffness per metre of the continuous two-layer bed, N/m^2 (thesis eq. 3.1).
 
     Pad stiffness, sleeper mass and support stiffness smeared over the sleeper
@@ -364,7 +365,7 @@ def _check_beam(beam: str) -> str:
     return v.one_of("beam", beam, BEAM_THEORIES)
 
 
-def continuous_receptance(track: Track, f, x=0.0, beam: str = "timoshenko") -> np.ndarray:
+def continuous_receptance(track: Track, f: ArrayLike, x: ArrayLike = 0.0, beam: str = "timoshenko") -> np.ndarray:
     """Receptance of an infinite rail on a continuous two-layer bed, m/N.
 
     The rail (Timoshenko or Euler-Bernoulli beam, complex E and G with the rail
@@ -411,7 +412,7 @@ def _decaying_multiplier(c: np.ndarray) -> np.ndarray:
     return 1.0 / big
 
 
-def discrete_receptance(track: Track, f, position: str = "midspan",
+def discrete_receptance(track: Track, f: ArrayLike, position: str = "midspan",
                         beam: str = "timoshenko") -> np.ndarray:
     """Point receptance of an infinite rail on periodic discrete supports, m/N.
 
@@ -498,7 +499,7 @@ def discrete_receptance(track: Track, f, position: str = "midspan",
     return g0 + np.sum(residue * mu / (1.0 - mu * mu), axis=1)
 
 
-def mobility(f, receptance) -> np.ndarray:
+def mobility(f: ArrayLike, receptance: ArrayLike) -> np.ndarray:
     """Mobility from receptance, ``Y = 1j * 2 pi f * alpha``, m/s/N.
 
     Works for point and transfer receptances alike.
@@ -635,12 +636,12 @@ def _check_fe_memory(track: Track, params: dict, n_outputs: int) -> None:
 
 def fe_receptance(
     track: Track,
-    f,
+    f: ArrayLike,
     position: str = "midspan",
     length: float = FE_TRACK_LENGTH,
     *,
     element_length: float = FE_ELEMENT_LENGTH,
-    response_distance=0.0,
+    response_distance: ArrayLike = 0.0,
     damping: str = "hysteretic",
     reference_frequency: float | None = None,
 ):

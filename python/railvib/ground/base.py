@@ -38,6 +38,7 @@ from __future__ import annotations
 import abc
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 
@@ -49,7 +50,7 @@ CARTESIAN_COMPONENTS: tuple[str, ...] = (
 )
 
 
-def surface_points(x, y) -> tuple[np.ndarray, np.ndarray]:
+def surface_points(x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Validate receiver coordinates ``x``, ``y`` (m) and broadcast them to two flat arrays."""
     xa = v.array("x", x, ndim=None)
     ya = v.array("y", y, ndim=None)
@@ -69,7 +70,7 @@ class GroundModel(abc.ABC):
     """
 
     @abc.abstractmethod
-    def transfer_receptance(self, f, x, y, component: str = "zz") -> np.ndarray:
+    def transfer_receptance(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz") -> np.ndarray:
         """Surface transfer receptance from a unit point load at the origin.
 
         Parameters
@@ -89,7 +90,8 @@ class GroundModel(abc.ABC):
             Displacement per unit force, m/N, time dependence exp(+i omega t).
         """
 
-    def transfer_mobility(self, f, x, y, component: str = "zz", **options) -> np.ndarray:
+    def transfer_mobility(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz",
+                          **options) -> np.ndarray:
         """Surface transfer mobility ``1j omega`` times :meth:`transfer_receptance`.
 
         The same arguments as :meth:`transfer_receptance`, including the

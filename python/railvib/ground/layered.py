@@ -50,6 +50,7 @@ from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import optimize, special
 
 from railvib import _validate as v
@@ -306,7 +307,7 @@ class LayeredHalfspace(GroundModel):
 
     # ------------------------------------------------------- wavenumber domain
 
-    def flexibility(self, f, k, load_depth: float = 0.0, receiver_depth: float = 0.0):
+    def flexibility(self, f: ArrayLike, k: ArrayLike, load_depth: float = 0.0, receiver_depth: float = 0.0):
         """Wavenumber-domain Green's functions of the layered medium.
 
         For a plane-wave traction ``exp(1j (omega t - k xi))`` at depth
@@ -351,7 +352,7 @@ class LayeredHalfspace(GroundModel):
 
     # -------------------------------------------------- surface Green's functions
 
-    def surface_receptance(self, f, r, component: str = "zz", load_depth: float = 0.0,
+    def surface_receptance(self, f: ArrayLike, r: ArrayLike, component: str = "zz", load_depth: float = 0.0,
                            receiver_depth: float = 0.0, load_radius: float = 0.0,
                            k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
         """Receptance from a point (or disc) load to receivers at horizontal distances r.
@@ -405,8 +406,9 @@ class LayeredHalfspace(GroundModel):
         out = self._hankel(freq, rr, (comp,), zl, zr, a, res, rng, eta_min)
         return out[comp]
 
-    def transfer_receptance(self, f, x, y, component: str = "zz", load_radius: float = 0.0,
-                            k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
+    def transfer_receptance(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz",
+                            load_radius: float = 0.0, k_resolution: float = 1.0,
+                            k_range: float = 1.0) -> np.ndarray:
         """Surface transfer receptance (see :meth:`GroundModel.transfer_receptance`).
 
         Evaluated at ``r = hypot(x, y)``, azimuth ``phi = atan2(y, x)`` from the
@@ -719,8 +721,9 @@ class LayeredHalfspace(GroundModel):
 
     # ---------------------------------------------------------------- 2.5D form
 
-    def receptance_25d(self, f, k_x, y, component: str = "zz", load_radius: float = 0.0,
-                       k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
+    def receptance_25d(self, f: ArrayLike, k_x: ArrayLike, y: ArrayLike, component: str = "zz",
+                       load_radius: float = 0.0, k_resolution: float = 1.0,
+                       k_range: float = 1.0) -> np.ndarray:
         """The surface response in the (track wavenumber k_x, lateral offset y) domain.
 
         ``U(k_x, y) = int u(x, y) exp(+1j k_x x) dx`` for a unit point load at
@@ -856,7 +859,7 @@ class LayeredHalfspace(GroundModel):
 
     # ------------------------------------------------------------- dispersion
 
-    def dispersion_map(self, f, k) -> np.ndarray:
+    def dispersion_map(self, f: ArrayLike, k: ArrayLike) -> np.ndarray:
         """Frequency-wavenumber map of the vertical surface response.
 
         The vertical surface displacement per unit vertical load in the
@@ -875,7 +878,7 @@ class LayeredHalfspace(GroundModel):
         real wave speeds: the elastic medium, loss factors ignored."""
         return tuple((lay.thickness, lay.cp, lay.cs, lay.rho) for lay in self.layers)
 
-    def dispersion_curves(self, f, n_modes: int = 1, wave_type: str = "rayleigh",
+    def dispersion_curves(self, f: ArrayLike, n_modes: int = 1, wave_type: str = "rayleigh",
                           n_scan: int = 2000) -> np.ndarray:
         """Modal dispersion curves: phase speeds of the surface-wave modes.
 
