@@ -19,17 +19,7 @@ import pytest
 
 from railvib import cli, scenario as sc
 
-from small_scenario import SMALL  # noqa: E402 (tests/ is on the path)
-
-
-def edit(*pairs: tuple[str, str], add: str = "") -> str:
-    """SMALL with each (old, new) replaced once (old must occur) and ``add`` appended
-    to the [analysis] section (the last one)."""
-    text = SMALL
-    for old, new in pairs:
-        assert old in text, old
-        text = text.replace(old, new, 1)
-    return text + add
+from small_scenario import SMALL, edit  # noqa: E402 (tests/ is on the path)
 
 
 def layers(table: str) -> str:

@@ -11,6 +11,8 @@ import pytest
 from railvib import cli, hybrid
 from railvib.ground.base import GroundModel
 
+from small_scenario import CRITERIA_LINE, edit  # noqa: E402 (tests/ is on the path)
+
 
 class WaveGround(GroundModel):
     """Y = 1j w alpha = y0 exp(-i w r / c) / sqrt(1 + r) (m/s/N); counts its evaluations."""
@@ -175,30 +177,10 @@ def test_cache_folder_that_is_a_file(tmp_path, capsys):
     assert not (tmp_path / "out").exists() and afile.read_text() == "not a folder"
 
 
-SMALL = """
-name = "small"
-[train]
-preset = "test_3car"
-speed = 13.9
-[track]
-preset = "convurt"
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 31.5
-dt = 2e-4
-track_length = 80.0
-[outputs]
-figures = false
-report = false
-"""
+# The shared small scenario, one receiver, 4-31.5 Hz, the default criterion, no figures
+# or report.
+SMALL = edit(("distances = [4.0, 10.0]", "distances = [4.0]"), ("fmax = 63.0", "fmax = 31.5"),
+             (CRITERIA_LINE, ""), add="[outputs]\nfigures = false\nreport = false\n")
 
 
 @pytest.mark.slow

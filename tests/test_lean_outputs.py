@@ -9,31 +9,16 @@ import pytest
 from railvib import run, scenario
 from railvib.hybrid import GroundCache
 
+from small_scenario import CRITERIA_LINE, edit  # noqa: E402 (tests/ is on the path)
+
 #: One ground evaluation shared by the runs of this module (same ground, grid and geometry).
 CACHE = GroundCache()
 
-# The small case of test_run.py, 4-20 Hz, with a long record (30 s, zero padded):
-# about 570 force-spectrum lines, so that the ground is evaluated on a coarser grid.
-SMALL = """
-name = "small_long"
-[train]
-preset = "test_3car"
-speed = 13.9
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 20.0
-dt = 2e-4
-track_length = 80.0
-record_duration = 30.0
-"""
+# The shared small scenario, 4-20 Hz, the default criterion, with a long record (30 s,
+# zero padded): about 570 force-spectrum lines, so that the ground is evaluated on a
+# coarser grid.
+SMALL = edit(('name = "small"', 'name = "small_long"'), ("fmax = 63.0", "fmax = 20.0"),
+             (CRITERIA_LINE, ""), add="record_duration = 30.0\n")
 
 
 def _run(tmp_path_factory, name, outputs=""):

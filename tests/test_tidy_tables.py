@@ -8,29 +8,12 @@ import pytest
 
 from railvib import run, scenario
 
-SMALL = """
-name = "tidy"
-[train]
-preset = "test_3car"
-speed = 13.9
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-preset = "soft"
-[receivers]
-distances = [4.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 31.5
-dt = 2e-4
-track_length = 80.0
-criteria = ["iso2631_1989", "fta", "iso2631_wm", "vdv"]
-[outputs]
-figures = false
-report = false
-"""
+from small_scenario import edit  # noqa: E402 (tests/ is on the path)
+
+# The shared small scenario, 4-31.5 Hz, four criteria, no figures or report.
+SMALL = edit(('name = "small"', 'name = "tidy"'), ("fmax = 63.0", "fmax = 31.5"),
+             ('"din4150", "vdv", "iso2631_wm"]', '"iso2631_wm", "vdv"]'),
+             add="[outputs]\nfigures = false\nreport = false\n")
 
 
 @pytest.fixture(scope="module")
