@@ -52,6 +52,15 @@ def vertical_wavenumber(k: np.ndarray, k_wave: np.ndarray) -> np.ndarray:
     return nu
 
 
+def _psv_wavenumbers(k, omega, cp, cs, rho):
+    """``(k, k_s, mu, nu_p, nu_s)`` of a P-SV medium: the wavenumbers k as an array,
+    the S wavenumber k_s = omega / c_s (rad/m), the shear modulus mu = rho c_s^2 (Pa)
+    and the vertical wavenumbers of the P and S waves (:func:`vertical_wavenumber`)."""
+    k = _as_k(k)
+    ks = omega / cs
+    return k, ks, rho * cs * cs, vertical_wavenumber(k, omega / cp), vertical_wavenumber(k, ks)
+
+
 def _psv_wave_fields(k, nu_p, nu_s, mu, b_term):
     """Displacement and traction of the four partial waves at their reference depth.
 
@@ -87,12 +96,7 @@ def psv_layer_stiffness_solve(k, omega, cp, cs, rho, thickness):
     thickness : float
         Layer thickness, m.
     """
-    k = _as_k(k)
-    kp = omega / cp
-    ks = omega / cs
-    mu = rho * cs * cs
-    nu_p = vertical_wavenumber(k, kp)
-    nu_s = vertical_wavenumber(k, ks)
+    k, ks, mu, nu_p, nu_s = _psv_wavenumbers(k, omega, cp, cs, rho)
     ep = np.exp(-nu_p * thickness)
     es = np.exp(-nu_s * thickness)
     b_term = 2.0 * k * k - ks * ks
@@ -150,12 +154,7 @@ def psv_layer_blocks(k, omega, cp, cs, rho, thickness):
     singularities are the fixed-interface layer resonances) and decaying
     exponentials appear.
     """
-    k = _as_k(k)
-    kp = omega / cp
-    ks = omega / cs
-    mu = rho * cs * cs
-    nu_p = vertical_wavenumber(k, kp)
-    nu_s = vertical_wavenumber(k, ks)
+    k, ks, mu, nu_p, nu_s = _psv_wavenumbers(k, omega, cp, cs, rho)
     ep = np.exp(-nu_p * thickness)
     es = np.exp(-nu_s * thickness)
     ik = 1j * k
@@ -196,12 +195,7 @@ def psv_layer_stiffness(k, omega, cp, cs, rho, thickness):
 
 
 def _psv_halfspace_tuple(k, omega, cp, cs, rho):
-    k = _as_k(k)
-    kp = omega / cp
-    ks = omega / cs
-    mu = rho * cs * cs
-    nu_p = vertical_wavenumber(k, kp)
-    nu_s = vertical_wavenumber(k, ks)
+    k, ks, mu, nu_p, nu_s = _psv_wavenumbers(k, omega, cp, cs, rho)
     mub = mu * (2.0 * k * k - ks * ks)
     u = (-1j * k, nu_s, -nu_p, -1j * k)
     f = (-2j * mu * k * nu_p, mub, -mub, -2j * mu * k * nu_s)
@@ -210,12 +204,7 @@ def _psv_halfspace_tuple(k, omega, cp, cs, rho):
 
 def psv_halfspace_stiffness(k, omega, cp, cs, rho):
     """P-SV stiffness of a half-space (its top surface), shape (N, 2, 2), closed form."""
-    k = _as_k(k)
-    kp = omega / cp
-    ks = omega / cs
-    mu = rho * cs * cs
-    nu_p = vertical_wavenumber(k, kp)
-    nu_s = vertical_wavenumber(k, ks)
+    k, ks, mu, nu_p, nu_s = _psv_wavenumbers(k, omega, cp, cs, rho)
     b_term = 2.0 * k * k - ks * ks
     # displacement matrix D (rows u_L, u_z; cols P down, SV down) and force matrix F = -sigma
     d11, d12, d21, d22 = -1j * k, nu_s, -nu_p, -1j * k
