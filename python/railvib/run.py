@@ -27,6 +27,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -36,6 +37,10 @@ from railvib import hybrid, spectra
 from railvib.io import _check_target, _out_path
 from railvib.io import remove_stale_temp_folders
 
+if TYPE_CHECKING:
+    from railvib.scenario import BuiltScenario, Scenario
+    from railvib.timedomain import PassBy
+
 __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report"]
 
 
@@ -43,9 +48,9 @@ __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report
 class ScenarioRun:
     """Everything a scenario run produced (and what produced it)."""
 
-    scenario: object
-    built: object
-    passby: object
+    scenario: Scenario
+    built: BuiltScenario
+    passby: PassBy
     response: hybrid.ReceiverResponse
     criteria: dict
     stage_seconds: dict
@@ -94,6 +99,7 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool
     r = response
     passage = passage and r.band_levels_passage is not None
     levels = r.band_levels_passage if passage else r.band_levels
+    assert levels is not None  # passage only when the response has passage levels
     basis = "normalised to t_v" if passage else "over T"
     out = {}
     bands = r.bands
@@ -127,6 +133,7 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool
         elif name == "iso2631_wm":
             aw = crit.weighted_rms_from_psd(r.frequency, r.psd, "wm", quantity="velocity")
             if passage:
+                assert r.passage_time is not None
                 aw = aw * np.sqrt(r.duration / r.passage_time)
             out[name] = {"description": f"ISO 2631-2:2003 Wm-weighted r.m.s. acceleration {basis}, m/s^2",
                          "values": aw}
@@ -320,7 +327,7 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
                 passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
                 reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
                 duration=duration, ground_options=ground_options, executor=pool,
-                progress=_ground_progress() if progress else None, cache=watched,
+                progress=_ground_progress() if progress else None, cache=cast("hybrid.GroundCache | None", watched),
                 force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
         stages["ground_and_coupling"] = time.perf_counter() - t1
         criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,

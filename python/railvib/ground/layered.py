@@ -47,8 +47,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import optimize, special
 
 from railvib import _validate as v
@@ -80,7 +82,7 @@ _GROUP_SIZE = 64
 #: Bessel-matrix entries (nodes x distances) computed at once
 _BESSEL_BLOCK = 1 << 21
 #: (Bessel order, kernel mix) of each axisymmetric component, in units of 1/(2 pi)
-_ORDER_TERMS = {
+_ORDER_TERMS: dict[str, list[tuple[int, dict[str, complex]]]] = {
     "zz": [(0, {"zz": 1.0})],
     "rz": [(1, {"Lz": -1j})],
     "zr": [(1, {"zL": -1j})],
@@ -291,7 +293,7 @@ class LayeredHalfspace(GroundModel):
         return cps, css
 
     def _h_min(self) -> float | None:
-        h = [lay.thickness for lay in self.layers[:-1]]
+        h = [lay.thickness for lay in self.layers[:-1] if lay.thickness is not None]  # all have one
         return min(h) if h else None
 
     def _check_damping(self) -> float:
@@ -305,7 +307,7 @@ class LayeredHalfspace(GroundModel):
 
     # ------------------------------------------------------- wavenumber domain
 
-    def flexibility(self, f, k, load_depth: float = 0.0, receiver_depth: float = 0.0):
+    def flexibility(self, f: ArrayLike, k: ArrayLike, load_depth: float = 0.0, receiver_depth: float = 0.0):
         """Wavenumber-domain Green's functions of the layered medium.
 
         For a plane-wave traction ``exp(1j (omega t - k xi))`` at depth
@@ -350,7 +352,7 @@ class LayeredHalfspace(GroundModel):
 
     # -------------------------------------------------- surface Green's functions
 
-    def surface_receptance(self, f, r, component: str = "zz", load_depth: float = 0.0,
+    def surface_receptance(self, f: ArrayLike, r: ArrayLike, component: str = "zz", load_depth: float = 0.0,
                            receiver_depth: float = 0.0, load_radius: float = 0.0,
                            k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
         """Receptance from a point (or disc) load to receivers at horizontal distances r.
@@ -404,8 +406,9 @@ class LayeredHalfspace(GroundModel):
         out = self._hankel(freq, rr, (comp,), zl, zr, a, res, rng, eta_min)
         return out[comp]
 
-    def transfer_receptance(self, f, x, y, component: str = "zz", load_radius: float = 0.0,
-                            k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
+    def transfer_receptance(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz",
+                            load_radius: float = 0.0, k_resolution: float = 1.0,
+                            k_range: float = 1.0) -> np.ndarray:
         """Surface transfer receptance (see :meth:`GroundModel.transfer_receptance`).
 
         Evaluated at ``r = hypot(x, y)``, azimuth ``phi = atan2(y, x)`` from the
@@ -602,14 +605,14 @@ class LayeredHalfspace(GroundModel):
 
         # weighted integrands (frequencies x nodes) of every (component, order),
         # stacked per Bessel order; the closed-form parts are added per row
-        rows = {}
+        rows: dict[int, list[tuple[str, np.ndarray, np.ndarray | float]]] = {}
         for comp in comps:
             for order, mix in _ORDER_TERMS[comp]:
                 integrand = sum(cf * kern[key] for key, cf in mix.items()) * k
-                closed = 0.0
+                closed: np.ndarray | float = 0.0
                 if subtract:
-                    a0 = sum(cf * asym[key][0] for key, cf in mix.items())[:, None]
-                    a2 = sum(cf * asym[key][1] for key, cf in mix.items())[:, None]
+                    a0 = cast(np.ndarray, sum(cf * asym[key][0] for key, cf in mix.items()))[:, None]
+                    a2 = cast(np.ndarray, sum(cf * asym[key][1] for key, cf in mix.items()))[:, None]
                     if a > 0:
                         integrand = (integrand - a0) * load
                         closed = a0 * _disc_integral(order, r, a)[None, :]
@@ -658,11 +661,11 @@ class LayeredHalfspace(GroundModel):
             f_parts.append(np.full(nodes.size, i_f))
             kind_parts.append(np.zeros(nodes.size, dtype=np.int8))
             if contour:
-                for sign, kind in ((1.0, 1), (-1.0, 2)):
+                for sign, path_kind in ((1.0, 1), (-1.0, 2)):
                     k_parts.append(k_end + sign * 1j * t)
                     w_parts.append(sign * 1j * wt * 0.5)
                     f_parts.append(np.full(t.size, i_f))
-                    kind_parts.append(np.full(t.size, kind, dtype=np.int8))
+                    kind_parts.append(np.full(t.size, path_kind, dtype=np.int8))
         k = np.concatenate(k_parts)
         w = np.concatenate(w_parts)
         fidx = np.concatenate(f_parts)
@@ -694,8 +697,8 @@ class LayeredHalfspace(GroundModel):
             for order, mix in terms[comp]:
                 integrand = sum(cf * kern[key] for key, cf in mix.items()) * k
                 if subtract:
-                    a0 = sum(cf * asym[key][0] for key, cf in mix.items())
-                    a2 = sum(cf * asym[key][1] for key, cf in mix.items())
+                    a0 = cast(np.ndarray, sum(cf * asym[key][0] for key, cf in mix.items()))
+                    a2 = cast(np.ndarray, sum(cf * asym[key][1] for key, cf in mix.items()))
                     if a > 0:
                         integrand = (integrand - a0[fidx]) * load
                     else:
@@ -718,8 +721,9 @@ class LayeredHalfspace(GroundModel):
 
     # ---------------------------------------------------------------- 2.5D form
 
-    def receptance_25d(self, f, k_x, y, component: str = "zz", load_radius: float = 0.0,
-                       k_resolution: float = 1.0, k_range: float = 1.0) -> np.ndarray:
+    def receptance_25d(self, f: ArrayLike, k_x: ArrayLike, y: ArrayLike, component: str = "zz",
+                       load_radius: float = 0.0, k_resolution: float = 1.0,
+                       k_range: float = 1.0) -> np.ndarray:
         """The surface response in the (track wavenumber k_x, lateral offset y) domain.
 
         ``U(k_x, y) = int u(x, y) exp(+1j k_x x) dx`` for a unit point load at
@@ -786,10 +790,10 @@ class LayeredHalfspace(GroundModel):
                     [np.zeros(nodes.size, dtype=np.int8)]
                 if contour:
                     # [k_end, inf) along ky = k_end +- 1j t (dky = +-1j dt)
-                    for sign, kind in ((1.0, 1), (-1.0, 2)):
+                    for sign, path_kind in ((1.0, 1), (-1.0, 2)):
                         parts_k.append(k_end + sign * 1j * t)
                         parts_w.append(sign * 1j * wt)
-                        parts_kind.append(np.full(t.size, kind, dtype=np.int8))
+                        parts_kind.append(np.full(t.size, path_kind, dtype=np.int8))
                 nk = sum(p.size for p in parts_k)
                 nodes_all.extend(parts_k)
                 w_all.extend(parts_w)
@@ -855,7 +859,7 @@ class LayeredHalfspace(GroundModel):
 
     # ------------------------------------------------------------- dispersion
 
-    def dispersion_map(self, f, k) -> np.ndarray:
+    def dispersion_map(self, f: ArrayLike, k: ArrayLike) -> np.ndarray:
         """Frequency-wavenumber map of the vertical surface response.
 
         The vertical surface displacement per unit vertical load in the
@@ -874,7 +878,7 @@ class LayeredHalfspace(GroundModel):
         real wave speeds: the elastic medium, loss factors ignored."""
         return tuple((lay.thickness, lay.cp, lay.cs, lay.rho) for lay in self.layers)
 
-    def dispersion_curves(self, f, n_modes: int = 1, wave_type: str = "rayleigh",
+    def dispersion_curves(self, f: ArrayLike, n_modes: int = 1, wave_type: str = "rayleigh",
                           n_scan: int = 2000) -> np.ndarray:
         """Modal dispersion curves: phase speeds of the surface-wave modes.
 

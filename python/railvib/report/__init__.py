@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -161,7 +162,7 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
             if crit_cols:
                 write_csv(tmp / "criteria.csv", band_cols + crit_cols)
         if outputs.data == "npz":
-            arrays = {}
+            arrays: dict[str, Any] = {}
             if narrow is not None:
                 arrays.update(frequency=narrow["frequency"], psd=narrow["psd"],
                               nearest_sleeper_mobility=narrow["mobility"])
@@ -173,7 +174,7 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
                 band_centre=b.centre, band_lower=b.lower, band_upper=b.upper,
                 band_levels=r.band_levels,
                 # Only for a moving train: a standing one has no passage time t_v.
-                **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),
+                **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),  # type: ignore[arg-type]
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
                 nearest_sleeper=nearest, loaded_sleeper_positions=r.sleeper_positions,

@@ -171,7 +171,7 @@ def criteria_rows(run) -> list[CriterionRow]:
             m = None if margin is None else float(margin[i])
             verdict, passed = _verdict(m)
             margin_text = "" if m is None else f"{m:+.1f} dB"
-            if cname == "iso2631_1989":
+            if cname == "iso2631_1989" and m is not None:
                 factor = _factor(a)
                 value = factor * 10.0 ** (m / 20.0)
                 rows.append(CriterionRow(name, cname, "curve factor (worst band / base curve)",

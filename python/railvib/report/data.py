@@ -43,8 +43,8 @@ def _summary(run: ScenarioRun) -> dict:
     receivers = []
     for i, name in enumerate(run.built.receiver_names):
         with np.errstate(divide="ignore"):
-            overall = 10 * np.log10(np.sum(10 ** (levels[i] / 10)))
-            overall_acceleration = 10 * np.log10(np.sum(10 ** (acceleration[i] / 10)))
+            overall = spectra.energy_sum_db(levels[i])
+            overall_acceleration = spectra.energy_sum_db(acceleration[i])
         entry = {
             "name": name, "x_m": r.receivers[i, 0], "y_m": r.receivers[i, 1],
             "overall_level_db": overall,
@@ -204,9 +204,9 @@ def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | Non
                           np.stack([r.band_levels, passage], axis=1), np.nan)
         var("velocity_level", levels, ("receiver", "basis", "band"), ref,
             "third-octave r.m.s. vertical velocity level", _FillValue=np.nan)
-        acc = [r.band_acceleration_levels()]
-        acc.append(r.band_acceleration_levels(passage=True) if r.passage_time else np.full_like(acc[0], np.nan))
-        acc = np.stack(acc, axis=1)
+        over_t = r.band_acceleration_levels()
+        acc = np.stack([over_t, r.band_acceleration_levels(passage=True) if r.passage_time
+                        else np.full_like(over_t, np.nan)], axis=1)
         var("acceleration_level", np.where(np.isfinite(acc), acc, np.nan), ("receiver", "basis", "band"),
             f"dB re {spectra.ACCELERATION_REF:g} m/s^2", "third-octave r.m.s. vertical acceleration level",
             _FillValue=np.nan)

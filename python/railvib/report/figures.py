@@ -45,11 +45,6 @@ def _finite(values) -> np.ndarray:
     return np.where(np.isfinite(values), values, np.nan)
 
 
-def _overall_db(levels: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return 10.0 * np.log10(np.sum(10.0 ** (levels / 10.0), axis=-1))
-
-
 def receiver_levels_figure(run, levels, basis: str):
     """Third-octave receiver levels against every chosen criterion's curve (the FTA
     limit, an overall level, as a horizontal line)."""
@@ -89,7 +84,7 @@ def level_distance_figure(run, levels, basis: str, passage: bool):
     order = np.argsort(y)
     fig = plots.new_figure()
     ax = fig.subplots(1, 1)
-    ax.plot(y[order], _overall_db(levels)[order], "o-", label="unweighted")
+    ax.plot(y[order], spectra.energy_sum_db(levels)[order], "o-", label="unweighted")
     for w, words in (("wm", "Wm-weighted (ISO 2631-2:2003)"), ("kb", "KB-weighted (DIN 4150-2)")):
         ax.plot(y[order], np.asarray(r.weighted_overall_levels(w, passage=passage))[order], "s--",
                 label=words)
