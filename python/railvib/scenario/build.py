@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from railvib.scenario.schema import (BEM_WIDTH_MARGIN, TRACK_PRESETS, TRAIN_PRESETS, GroundSpec,
                                      JointSpec, LayerSpec, RoughnessSpec, Scenario, TrackSpec,
@@ -39,10 +39,11 @@ def _build_track(spec: TrackSpec):
         if spec.rails is not None:
             extra["rails"] = spec.rails
         return dataclasses.replace(base, **parts, **extra)
+    rails: dict[str, Any] = {} if spec.rails is None else {"rails": spec.rails}
+    # a missing sleeper_spacing (None) is reported by Track's own check
     return Track(rail=Rail(**given(spec.rail)), pad=RailPad(**given(spec.pad)),
                  sleeper=Sleeper(**given(spec.sleeper)), support=Support(**given(spec.support)),
-                 sleeper_spacing=spec.sleeper_spacing,
-                 **({} if spec.rails is None else {"rails": spec.rails}))
+                 sleeper_spacing=cast(float, spec.sleeper_spacing), **rails)
 
 
 def _build_joint(spec: JointSpec | None):
@@ -59,6 +60,7 @@ def _build_roughness(spec: RoughnessSpec):
     if spec.preset == "none":
         return None
     if spec.preset is None:
+        assert spec.wavelength is not None and spec.level is not None  # a table (the loader checks)
         out = rg.from_table(list(spec.wavelength), list(spec.level),
                             name=spec.name or "roughness table")
         if spec.min_wavelength is not None or spec.max_wavelength is not None:
@@ -70,7 +72,7 @@ def _build_roughness(spec: RoughnessSpec):
             out = out.truncate(spec.min_wavelength, spec.max_wavelength)
         return out
     level = spec.preset.split("_", 1)[1]  # ore_low / ore_high
-    kwargs = {}
+    kwargs: dict[str, Any] = {}
     if spec.min_wavelength is not None:
         kwargs["min_wavelength"] = spec.min_wavelength
     if spec.max_wavelength is not None:
@@ -93,6 +95,7 @@ def _layered_ground(spec: GroundSpec):
         if spec.upper_layer_thickness is not None:
             options["upper_layer_thickness"] = spec.upper_layer_thickness
         return gr.ground(spec.preset, **options)
+    assert spec.layers is not None  # either a preset or layers (the loader checks)
     return gr.LayeredHalfspace(tuple(_build_layer(layer) for layer in spec.layers))
 
 
@@ -129,6 +132,7 @@ def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
 
     from railvib.ground import bem25d
 
+    assert fmax is not None  # the mesh rule of a 2.5D BE ground is set at fmax
     element, width, _ = _bem_mesh_size(spec, receivers, fmax)
     with warnings.catch_warnings():
         # a coarse ground.element_length was reported when the scenario was read
@@ -143,6 +147,7 @@ def _build_train(spec: TrainSpec):
 
     if spec.preset is not None:
         return getattr(presets, TRAIN_PRESETS[spec.preset])()
+    assert spec.cars is not None  # either a preset or cars (the loader checks)
     return vehicle.train_from_cars([dataclasses.asdict(car) for car in spec.cars])
 
 

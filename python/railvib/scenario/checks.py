@@ -227,7 +227,7 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
         "copies": (1 + copies) / 10.0,
         "receivers": size.n_receivers / 10.0,
     }
-    which = max(factors, key=factors.get)
+    which = max(factors, key=factors.__getitem__)
     if which == "duration":
         if a.duration is not None:
             return "analysis.duration", a.duration, "a shorter analysis.duration"

@@ -9,7 +9,7 @@ try:  # Python >= 3.11
     import tomllib as _toml
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     try:
-        import tomli as _toml  # type: ignore[no-redef]
+        import tomli as _toml  # type: ignore[no-redef, import-not-found]
     except ModuleNotFoundError:
         _toml = None  # type: ignore[assignment]
 

@@ -44,7 +44,7 @@ def _train(raw, err: _Collector) -> TrainSpec | None:
     if vals is None:
         return None
     cars_raw = vals.pop("cars", None)
-    cars = None
+    cars: tuple[CarSpec, ...] | None = None
     if vals["preset"] is None and cars_raw is None:
         if err.suggested & {"train.preset", "train.cars"}:
             return None  # a misspelt preset / cars key: reported already
@@ -58,15 +58,15 @@ def _train(raw, err: _Collector) -> TrainSpec | None:
         if not isinstance(cars_raw, list) or not cars_raw:
             err.add("train.cars", cars_raw, "must be a non-empty list of car tables ([[train.cars]])")
             return None
-        cars = []
+        accepted: list[CarSpec] = []
         for i, car in enumerate(cars_raw):
             cv = _check_table(f"train.cars[{i}]", _not_car_keys(f"train.cars[{i}]", car, err),
                               CAR_FIELDS, err)
             if _ok(cv) and _car_is_buildable(f"train.cars[{i}]", cv, err):
-                cars.append(CarSpec(**cv))
-        if len(cars) != len(cars_raw):
+                accepted.append(CarSpec(**cv))
+        if len(accepted) != len(cars_raw):
             return None
-        cars = tuple(cars)
+        cars = tuple(accepted)
     if not _ok(vals):
         return None
     return TrainSpec(speed=vals["speed"], preset=vals["preset"], cars=cars)
@@ -243,13 +243,13 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         elif preset is not None:
             err.add("ground.layers", _NOVALUE, "give either ground.preset or ground.layers, not both")
         return None
-    layers = None
+    layers: tuple[LayerSpec, ...] | None = None
     if layers_raw is not None:
         if not isinstance(layers_raw, list) or not layers_raw:
             err.add("ground.layers", layers_raw,
                     "must be a non-empty list of tables {thickness, cp, cs, rho, loss_factor}")
             return None
-        layers = []
+        accepted: list[LayerSpec] = []
         n = len(layers_raw)
         for i, path, lv in _each_table("ground.layers", layers_raw, LAYER_FIELDS, err):
             if not _ok(lv):
@@ -270,8 +270,8 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
             if spec is None:
                 ok = False
                 continue
-            layers.append(spec)
-        layers = tuple(layers)
+            accepted.append(spec)
+        layers = tuple(accepted)
     if not ok:
         return None
     return GroundSpec(model=vals["model"], preset=preset,
@@ -379,6 +379,7 @@ def _outputs(raw, err: _Collector) -> OutputSpec | None:
 def _validate(data: dict, default_name: str) -> Scenario:
     err = _Collector()
     tv = _check_table("", data, TOP_FIELDS, err, tables=SECTIONS)
+    assert tv is not None  # data is a table (a parsed TOML document)
     for sec in REQUIRED_SECTIONS:
         if sec not in data and sec not in err.suggested:
             example = {"train": "[train] with preset (e.g. 'test_3car') and speed (m/s)",
@@ -417,6 +418,10 @@ def _validate(data: dict, default_name: str) -> Scenario:
                         f"train.speed > 0 (here 0 m/s): give a speed or set analysis.{key} = 0")
     scenario = None
     if not err.errors:
+        # a section parser that returns None has recorded why
+        assert (train is not None and track is not None and roughness is not None
+                and ground is not None and receivers is not None and analysis is not None
+                and outputs is not None)
         scenario = Scenario(name=tv["name"] if tv["name"] is not None else default_name,
                             description=tv["description"], train=train, track=track,
                             roughness=roughness, ground=ground, receivers=receivers,
@@ -425,4 +430,5 @@ def _validate(data: dict, default_name: str) -> Scenario:
     if err.errors:
         name = tv.get("name")  # a bad or misspelt name must not garble the header
         raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")
+    assert scenario is not None  # no errors
     return scenario

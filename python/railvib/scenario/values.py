@@ -12,7 +12,7 @@ import dataclasses
 import difflib
 import math
 import re
-from typing import Any, Mapping
+from typing import Any, Mapping, TypeGuard
 
 from railvib.scenario.schema import Field, _fmt, _range_text
 
@@ -73,7 +73,7 @@ def _check_number(path, value, fld: Field, err: _Collector):
         if not isinstance(value, int):
             err.add(path, value, f"must be {fld.allowed()}, not {_type_name(value)}")
             return _BAD
-        out = int(value)
+        out: float = int(value)
     else:
         out = float(value)
         if math.isnan(out):
@@ -176,7 +176,8 @@ def _check_table(path: str, table, fields: Mapping[str, Field], err: _Collector,
     return out
 
 
-def _ok(values: dict | None) -> bool:
+def _ok(values: dict | None) -> TypeGuard[dict]:
+    """Whether ``values`` (from :func:`_check_table`) is a table with every value accepted."""
     return values is not None and not any(v is _BAD for v in values.values())
 
 
