@@ -218,6 +218,21 @@ def _stoppable_pool(n: int, context):
     return pool_block()
 
 
+def coupling_options(scenario, built, passby) -> dict:
+    """The keyword arguments of :func:`railvib.hybrid.receiver_response` for a scenario's
+    pass-by (analysis range, dB reference, passage time, record length, loaded disc,
+    force copies): what :func:`run_scenario` couples with, for the stages run alone."""
+    a = scenario.analysis
+    duration = a.record_duration
+    if duration is not None and duration < hybrid.copied_record_duration(
+            passby, built.speed, a.force_copies_before, a.force_copies_after):
+        duration = None  # the simulated record (with its copies) is already longer than asked
+    return {"fmin": a.fmin, "fmax": a.fmax, "reference": a.reference_velocity,
+            "train_length": built.train.length, "speed": built.speed, "duration": duration,
+            "ground_options": {"load_radius": a.disc_radius} if a.disc_radius else None,
+            "force_copies_before": a.force_copies_before, "force_copies_after": a.force_copies_after}
+
+
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,
                  workers: int | None = None, cache: hybrid.GroundCache | None = None) -> ScenarioRun:
     """Run a scenario (a :class:`railvib.scenario.Scenario`) and write its report to ``out_dir``.
@@ -249,19 +264,11 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     _stage(progress, f"pass-by done in {stages['time_domain']:.1f} s; ground transfer functions "
                      f"and coupling ...")
     t1 = time.perf_counter()
-    ground_options = {"load_radius": a.disc_radius} if a.disc_radius else None
-    duration = a.record_duration
-    if duration is not None and duration < hybrid.copied_record_duration(
-            passby, built.speed, a.force_copies_before, a.force_copies_after):
-        duration = None  # the simulated record (with its copies) is already longer than asked
     # A ground that uses every core itself (the 2.5D BE solver) runs in this process.
     with _ground_executor(1 if built.ground.evaluates_in_parallel else workers) as pool:
         response = hybrid.receiver_response(
-            passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax,
-            reference=a.reference_velocity, train_length=built.train.length, speed=built.speed,
-            duration=duration, ground_options=ground_options, executor=pool,
-            progress=_ground_progress() if progress else None, cache=cache,
-            force_copies_before=a.force_copies_before, force_copies_after=a.force_copies_after)
+            passby, built.ground, built.receiver_xy, **coupling_options(scenario, built, passby),
+            executor=pool, progress=_ground_progress() if progress else None, cache=cache)
     stages["ground_and_coupling"] = time.perf_counter() - t1
     criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,
                                  iso2631_axis=a.iso2631_axis,

@@ -10,6 +10,9 @@ See :mod:`railvib.sweep.study` (the file format), :mod:`railvib.sweep.execute`
 content-addressed cache) and :mod:`railvib.sweep.outputs` (the tables and the page).
 """
 
+from railvib.sweep.cache import StudyCache
+from railvib.sweep.execute import CaseFailure, CaseResult, StudyResult, local_cluster, run
 from railvib.sweep.study import Case, Study, StudyError, load_study, resolve_key
 
-__all__ = ["Case", "Study", "StudyError", "load_study", "resolve_key"]
+__all__ = ["Case", "Study", "StudyError", "load_study", "resolve_key", "run", "StudyResult",
+           "CaseResult", "CaseFailure", "StudyCache", "local_cluster"]

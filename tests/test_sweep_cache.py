@@ -1,0 +1,57 @@
+"""The study cache: pass-by entries beside the ground entries, verified, atomic, size-limited."""
+
+import numpy as np
+import pytest
+
+from railvib import timedomain
+from railvib.sweep import StudyCache
+
+
+
+
+@pytest.fixture
+def passby():
+    from railvib import scenario as sc
+    from sweep_study import BASE
+
+    s = sc.load_scenario(BASE.replace("fmax = 40.0", "fmax = 20.0"))
+    b = sc.build(s)
+    return timedomain.simulate(**b.simulate_kwargs(), progress=False, max_frequency=20.0)
+
+
+def test_a_passby_entry_reads_back_losslessly_in_another_instance(tmp_path, passby):
+    StudyCache(tmp_path).put_passby("k1", passby)
+    back = StudyCache(tmp_path).get_passby("k1")
+    assert np.array_equal(back.sleeper_force, passby.sleeper_force) and back.speed == passby.speed
+    assert not list(tmp_path.glob(".*"))  # no temporary files left
+
+
+def test_a_corrupted_passby_entry_is_reported_and_missed(tmp_path, passby):
+    c = StudyCache(tmp_path)
+    c.put_passby("k2", passby)
+    data = tmp_path / "passby-k2.npz"
+    raw = bytearray(data.read_bytes())
+    raw[len(raw) // 2] ^= 0x01
+    data.write_bytes(bytes(raw))
+    fresh = StudyCache(tmp_path)
+    with pytest.warns(RuntimeWarning, match="passby-k2.npz.*does not match its record"):
+        assert fresh.get_passby("k2") is None
+    assert fresh.corrupted == [str(data)]
+
+
+def test_the_size_limit_evicts_the_least_recently_used(tmp_path, passby):
+    import os
+    import time
+
+    c = StudyCache(tmp_path)
+    c.put_passby("old", passby)
+    one = c.size_bytes()
+    c.put_passby("new", passby)
+    past = time.time() - 100
+    os.utime(tmp_path / "passby-old.npz", (past, past))
+    limited = StudyCache(tmp_path, max_bytes=int(1.5 * one))
+    limited.put(("0" * 64), np.ones((2, 2), dtype=complex))  # a ground entry triggers the eviction
+    assert not (tmp_path / "passby-old.npz").exists() and not (tmp_path / "passby-old.json").exists()
+    assert (tmp_path / "passby-new.npz").exists()
+    with pytest.raises(ValueError, match="max_bytes"):
+        StudyCache(tmp_path, max_bytes=0)

@@ -1,0 +1,153 @@
+"""Running studies on dask.distributed: shared work computed once, the cache, resuming,
+failures, and identical results whatever the number of workers."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from railvib import sweep
+from sweep_study import BASE, study_text
+
+distributed = pytest.importorskip("distributed")
+
+# The small study's record is shorter than the passage time (a warning per case).
+pytestmark = pytest.mark.filterwarnings("ignore:passby.time:UserWarning")
+
+SPEEDS = '"train.speed" = [10.0, 13.9, 20.0]'
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sweep") / "base.toml"
+    path.write_text(BASE)
+    return path
+
+
+@pytest.fixture(scope="module")
+def client():
+    cluster = sweep.local_cluster(1)
+    try:
+        c = distributed.Client(cluster)
+        try:
+            yield c
+        finally:
+            c.close()
+    finally:
+        cluster.close()
+
+
+@pytest.fixture(scope="module")
+def first(base, client, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("first")
+    study = sweep.load_study(study_text(base, SPEEDS))
+    result = sweep.run(study, client=client, cache=folder / "cache", out_dir=folder / "out", progress=False)
+    return study, result, folder
+
+
+def _levels(result):
+    return [(c.index, c.band_levels, c.band_levels_passage, c.receivers) for c in result.cases]
+
+
+def test_three_speeds_on_one_ground_compute_the_ground_once(first):
+    study, result, folder = first
+    assert not result.failures
+    assert result.tasks == {"passby": 3, "frequencies": 3, "ground": 1, "coupling": 3}
+    assert result.computed == {"ground": 1, "passby": 3}
+    assert [c.parameters["train.speed"] for c in result.cases] == [10.0, 13.9, 20.0]
+    out = folder / "out"
+    for name in ("cases.csv", "bands.csv", "study.nc", "study.html", "study.json"):
+        assert (out / name).is_file(), name
+    lines = (out / "cases.csv").read_text().splitlines()
+    assert lines[0].startswith("case,train.speed [m/s],receiver,")
+    assert len(lines) == 1 + 3 * 2  # case x receiver
+    assert len((out / "bands.csv").read_text().splitlines()) == 1 + 3 * 2 * len(result.cases[0].band_nominal)
+    # Faster trains: louder at 4 m (the levels differ between cases, so the columns are the cases').
+    overall = [c.receivers[0]["overall_level_db"] for c in result.cases]
+    assert overall[0] < overall[1] < overall[2]
+
+
+def test_a_case_equals_railvib_run_of_its_scenario(first):
+    from railvib import run
+
+    study, result, _ = first
+    case = study.cases[1]
+    single = run.run_scenario(case.scenario, None, progress=False, workers=1)
+    # The ground is evaluated at the union of the cases' frequencies: the same numbers
+    # to within round-off of the layered model's integration.
+    assert np.max(np.abs(np.array(result.cases[1].band_levels) - single.response.band_levels)) < 1e-4
+    assert np.max(np.abs(np.array(result.cases[1].band_levels_passage)
+                         - single.response.band_levels_passage)) < 1e-4
+
+
+def test_two_local_workers_give_the_same_results_bit_for_bit(first, base):
+    study, result, _ = first
+    two = sweep.run(study, workers=2, progress=False)  # its own LocalCluster, closed at the end
+    assert two.tasks == result.tasks
+    assert _levels(two) == _levels(result)
+
+
+def test_a_repeated_study_is_served_from_the_cache(first, client):
+    study, result, folder = first
+    again = sweep.run(study, client=client, cache=folder / "cache", progress=False)
+    assert again.computed == {"ground": 0, "passby": 0}
+    assert _levels(again) == _levels(result)
+    work = sum(c.stats["passby_seconds"] for c in result.cases) + result.cases[0].stats["ground_seconds"]
+    served = sum(c.stats["passby_seconds"] for c in again.cases) + again.cases[0].stats["ground_seconds"]
+    assert served < work / 5, (served, work)
+
+
+def test_a_corrupted_cache_entry_is_detected_reported_and_recomputed(first, client, tmp_path):
+    study, result, folder = first
+    cache = tmp_path / "cache"
+    shutil.copytree(folder / "cache", cache)
+    ground = [p for p in cache.glob("*.npz") if not p.name.startswith("passby-")]
+    passby = sorted(cache.glob("passby-*.npz"))
+    assert len(ground) == 1 and len(passby) == 3
+    ground[0].write_bytes(ground[0].read_bytes()[:100])  # truncated
+    data = bytearray(passby[0].read_bytes())
+    data[-10] ^= 0xFF  # one flipped byte
+    passby[0].write_bytes(bytes(data))
+    with pytest.warns(RuntimeWarning):
+        fixed = sweep.run(study, client=client, cache=cache, progress=False)
+    assert sorted(fixed.corrupted) == sorted([str(ground[0]), str(passby[0])])
+    assert fixed.computed == {"ground": 1, "passby": 1}
+    assert _levels(fixed) == _levels(result)
+    clean = sweep.run(study, client=client, cache=cache, progress=False)  # the entries were replaced
+    assert clean.computed == {"ground": 0, "passby": 0} and not clean.corrupted
+
+
+def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path):
+    study, result, folder = first
+    out = tmp_path / "out"
+    shutil.copytree(folder / "out", out)
+    (out / "cases" / f"{study.cases[2].key}.json").unlink()
+    resumed = sweep.run(study, client=client, out_dir=out, cache=folder / "cache", progress=False)
+    assert resumed.resumed == 2
+    # One coupling; the ground at the frequencies of the whole study, found in the cache.
+    assert resumed.tasks == {"passby": 3, "frequencies": 3, "ground": 1, "coupling": 1}
+    assert resumed.computed == {"ground": 0, "passby": 0}
+    assert _levels(resumed) == _levels(result)
+    assert json.loads((out / "study.json").read_text())["finished"] == 3
+
+
+def test_a_failed_case_is_reported_with_its_parameters_and_the_others_finish(base, monkeypatch):
+    from railvib import timedomain
+
+    real = timedomain.simulate
+
+    def failing(*args, speed, **kw):
+        if speed == 13.9:
+            raise RuntimeError("the time stepping diverged")
+        return real(*args, speed=speed, **kw)
+
+    monkeypatch.setattr(timedomain, "simulate", failing)  # in-process workers see the patch
+    study = sweep.load_study(study_text(base, SPEEDS))
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as c:
+        result = sweep.run(study, client=c, progress=False)
+    assert [case.index for case in result.cases] == [0, 2]
+    [failure] = result.failures
+    assert failure.index == 1 and failure.parameters == {"train.speed": 13.9}
+    assert failure.error == "pass-by: RuntimeError: the time stepping diverged"
