@@ -131,6 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="processes for the ground evaluation (default: one per core)")
     run.set_defaults(handler=_run_scenario)
+    from railvib.sweep.command import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub, EXIT_OK, EXIT_FAILURE)
     return parser
 
 

@@ -45,17 +45,11 @@ STUDY_KEYS = ("base", "name", "realisations", "set", "grid", "cases")
 MAX_CASES = 10000
 
 
-class StudyError(ValueError):
-    """A study that cannot be run.  ``errors``: one message per problem."""
+class StudyError(ScenarioError):
+    """A study that cannot be run (a ``ValueError``).  ``errors``: one message per problem."""
 
     def __init__(self, errors, source: str = "study"):
-        self.errors = list(errors)
-        self.source = source
-        if len(self.errors) == 1:
-            text = f"{source}: {self.errors[0]}"
-        else:
-            text = f"{source}: {len(self.errors)} problems\n" + "\n".join(f"  - {e}" for e in self.errors)
-        super().__init__(text)
+        super().__init__(errors, source)
 
 
 @dataclass(frozen=True)
@@ -235,6 +229,10 @@ def load_study(path_or_text, name: str | None = None) -> Study:
         text, default, source = path_or_text, name or "study", "study"
     else:
         path = Path(path_or_text)
+        if not path.is_file() and not path.is_dir():
+            import errno
+
+            raise FileNotFoundError(errno.ENOENT, "study file not found", str(path))
         text, default, source = _read_scenario_file(path), name or path.stem, f"study file {str(path)!r}"
         folder = path.parent
     try:
