@@ -151,3 +151,32 @@ def test_a_failed_case_is_reported_with_its_parameters_and_the_others_finish(bas
     [failure] = result.failures
     assert failure.index == 1 and failure.parameters == {"train.speed": 13.9}
     assert failure.error == "pass-by: RuntimeError: the time stepping diverged"
+
+
+def test_the_outputs_are_tidy_tables_a_netcdf_file_and_a_page(first):
+    from scipy.io import netcdf_file
+
+    study, result, folder = first
+    out = folder / "out"
+    header = (out / "cases.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["case", "train.speed [m/s]", "receiver"]
+    for col in ("overall_level [dB re 1e-09 m/s]", "overall_wm_weighted_level [dB re 1e-09 m/s]",
+                "iso2631_1989_margin [dB]", "fta_value [VdB re 1 micro-inch/s]", "fta_margin [dB]"):
+        assert col in header
+    row = (out / "cases.csv").read_text().splitlines()[1].split(",")
+    assert float(row[header.index("overall_level [dB re 1e-09 m/s]")]) == pytest.approx(
+        result.cases[0].receivers[0]["overall_level_db"], abs=1e-6)
+    with netcdf_file(out / "study.nc", "r", mmap=False) as nc:
+        assert nc.dimensions == {"case": 3, "receiver": 2, "band": len(result.cases[0].band_nominal)}
+        assert nc.variables["parameter_0"].long_name == b"train.speed"
+        assert nc.variables["parameter_0"].units == b"m/s"
+        assert list(nc.variables["parameter_0"][:]) == [10.0, 13.9, 20.0]
+        assert nc.variables["velocity_level"].dimensions == ("case", "receiver", "band")
+        assert np.array_equal(nc.variables["velocity_level"][1], np.array(result.cases[1].band_levels))
+        assert nc.variables["fta_margin"].units == b"dB"
+    page = (out / "study.html").read_text()
+    assert '<img src="level_vs_0.png"' in page and "Worst cases" in page
+    assert (out / "level_vs_0.png").stat().st_size > 1000
+    # The worst case listed first: the largest criterion margin (the fastest train at 4 m).
+    first_row = page.split("Worst cases")[1].split("<tr><td>")[1]
+    assert first_row.startswith("2</td><td>train.speed = 20</td><td>y=4 m")
