@@ -3,6 +3,7 @@ failures, and identical results whatever the number of workers."""
 
 import json
 import shutil
+import time
 
 import numpy as np
 import pytest
@@ -180,3 +181,34 @@ def test_the_outputs_are_tidy_tables_a_netcdf_file_and_a_page(first):
     # The worst case listed first: the largest criterion margin (the fastest train at 4 m).
     first_row = page.split("Worst cases")[1].split("<tr><td>")[1]
     assert first_row.startswith("2</td><td>train.speed = 20</td><td>y=4 m")
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_study_loses_no_case(base, tmp_path):
+    import os
+    import signal
+    import threading
+
+    study = sweep.load_study(study_text(base, '"train.speed" = [10.0, 12.0, 13.9, 16.0, 20.0]'))
+    cache = tmp_path / "cache"
+    cluster = sweep.local_cluster(2)
+    try:
+        with distributed.Client(cluster) as c:
+            out = {}
+            t = threading.Thread(target=lambda: out.update(result=sweep.run(
+                study, client=c, cache=cache, out_dir=tmp_path / "out", progress=False)))
+            t.start()
+            deadline = time.monotonic() + 120
+            while not list(cache.glob("passby-*.json")) and time.monotonic() < deadline:
+                time.sleep(0.05)  # the first pass-by is done: the study is under way
+            victim = next(iter(cluster.workers.values()))
+            os.kill(victim.process.pid, signal.SIGKILL)
+            t.join(600)
+            assert not t.is_alive()
+    finally:
+        cluster.close()
+    result = out["result"]
+    assert not result.failures
+    assert [r.index for r in result.cases] == list(range(5))
+    lines = (tmp_path / "out" / "cases.csv").read_text().splitlines()[1:]
+    assert len(lines) == 5 * 2 and len(set(lines)) == 10  # every case x receiver once
