@@ -92,31 +92,36 @@ def test_two_local_workers_give_the_same_results_bit_for_bit(first, base):
 def test_a_repeated_study_is_served_from_the_cache(first, client):
     study, result, folder = first
     again = sweep.run(study, client=client, cache=folder / "cache", progress=False)
-    assert again.computed == {"ground": 0, "passby": 0}
+    assert again.cached == 3 and again.computed == {"ground": 0, "passby": 0}
+    assert again.tasks == {"passby": 0, "frequencies": 0, "ground": 0, "coupling": 0}
     assert _levels(again) == _levels(result)
-    work = sum(c.stats["passby_seconds"] for c in result.cases) + result.cases[0].stats["ground_seconds"]
-    served = sum(c.stats["passby_seconds"] for c in again.cases) + again.cases[0].stats["ground_seconds"]
-    assert served < work / 5, (served, work)
+    assert again.seconds < result.seconds / 20, (again.seconds, result.seconds)
 
 
-def test_a_corrupted_cache_entry_is_detected_reported_and_recomputed(first, client, tmp_path):
+def test_corrupted_cache_entries_are_detected_reported_once_and_recomputed(first, client, tmp_path):
     study, result, folder = first
     cache = tmp_path / "cache"
     shutil.copytree(folder / "cache", cache)
     ground = [p for p in cache.glob("*.npz") if not p.name.startswith("passby-")]
     passby = sorted(cache.glob("passby-*.npz"))
-    assert len(ground) == 1 and len(passby) == 3
+    cases = sorted(cache.glob("case-*.json"))
+    assert len(ground) == 1 and len(passby) == 3 and len(cases) == 3
     ground[0].write_bytes(ground[0].read_bytes()[:100])  # truncated
     data = bytearray(passby[0].read_bytes())
     data[-10] ^= 0xFF  # one flipped byte
     passby[0].write_bytes(bytes(data))
-    with pytest.warns(RuntimeWarning):
+    cases[0].write_text(cases[0].read_text().replace('"band_levels": [[', '"band_levels": [[1', 1))
+    for p in cases[1:]:
+        p.unlink()
+    with pytest.warns(RuntimeWarning, match="corrupted") as warned:
         fixed = sweep.run(study, client=client, cache=cache, progress=False)
-    assert sorted(fixed.corrupted) == sorted([str(ground[0]), str(passby[0])])
-    assert fixed.computed == {"ground": 1, "passby": 1}
+    assert sorted(fixed.corrupted) == sorted(str(p) for p in (ground[0], passby[0], cases[0]))
+    reports = [str(w.message) for w in warned if str(w.message).startswith("cache entry")]
+    assert len(reports) == 3, reports  # once each
+    assert fixed.computed == {"ground": 1, "passby": 1} and fixed.cached == 0
     assert _levels(fixed) == _levels(result)
     clean = sweep.run(study, client=client, cache=cache, progress=False)  # the entries were replaced
-    assert clean.computed == {"ground": 0, "passby": 0} and not clean.corrupted
+    assert clean.cached == 3 and not clean.corrupted
 
 
 def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path):
@@ -124,7 +129,9 @@ def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path):
     out = tmp_path / "out"
     shutil.copytree(folder / "out", out)
     (out / "cases" / f"{study.cases[2].key}.json").unlink()
-    resumed = sweep.run(study, client=client, out_dir=out, cache=folder / "cache", progress=False)
+    cache = tmp_path / "cache"  # the grounds and pass-bys, not the case results
+    shutil.copytree(folder / "cache", cache, ignore=shutil.ignore_patterns("case-*"))
+    resumed = sweep.run(study, client=client, out_dir=out, cache=cache, progress=False)
     assert resumed.resumed == 2
     # One coupling; the ground at the frequencies of the whole study, found in the cache.
     assert resumed.tasks == {"passby": 3, "frequencies": 3, "ground": 1, "coupling": 1}

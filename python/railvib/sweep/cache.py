@@ -13,6 +13,10 @@ record with the SHA-256 of the values) grown by
   into place, the record last, so that a reader sees a whole entry or none; an
   entry whose file does not match its record (truncated, edited, foreign) is
   reported by one warning naming its path, and the caller recomputes it;
+- case results: ``case-<key>.json``, the record a study keeps of a case (levels,
+  criteria; :class:`railvib.sweep.CaseResult`) under the case's content key (its whole
+  scenario and the railvib version) with the SHA-256 of the record: a repeated study
+  is served from these without computing anything;
 - an optional size limit, ``max_bytes``: after each write the least recently used
   entries (by modification time; a read touches its entry) are removed until the
   folder is below it.
@@ -63,6 +67,10 @@ def _plain(value):
     if isinstance(value, float):
         return repr(value)  # every bit, and inf as text
     return value
+
+
+def _payload_sha256(payload) -> str:
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
 def _file_sha256(path: Path) -> str:
@@ -188,6 +196,55 @@ class StudyCache(hybrid.GroundCache):
             return
         self._evict()
 
+    # -- case results -----------------------------------------------------------------------
+    def case_path(self, key: str) -> Path | None:
+        return None if self.directory is None else self.directory / f"case-{key}.json"
+
+    def get_case(self, key: str) -> dict | None:
+        """The result record of a case (plain data) stored under ``key``, or None (absent or bad)."""
+        from railvib import __version__
+
+        path = self.case_path(key)
+        if path is None or not path.is_file():
+            return None
+        try:
+            rec = json.loads(path.read_text("utf-8"))
+            expected = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__}
+            for name, want in expected.items():
+                if rec.get(name) != want:
+                    raise ValueError(f"record {name} = {rec.get(name)!r}, expected {want!r}")
+            if _payload_sha256(rec.get("result")) != rec.get("sha256"):
+                raise ValueError("the SHA-256 of its result does not match its record")
+        except Exception:  # truncated, edited, foreign: the study reports it (once) and recomputes
+            self.corrupted.append(str(path))
+            return None
+        self._touch(path)
+        return rec["result"]
+
+    def put_case(self, key: str, result: dict) -> None:
+        """Store a case's result record (plain JSON data) under ``key``, atomically."""
+        from railvib import __version__
+
+        path = self.case_path(key)
+        if path is None:
+            return
+        rec = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__,
+               "sha256": _payload_sha256(result), "result": result}
+        tmp = None
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".case-{key}.", suffix=".json", dir=path.parent)
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                json.dump(rec, fh)
+            os.replace(tmp, path)
+        except OSError as exc:
+            hybrid._warn_cache_once(path, f"case cache entry {path}: could not be written "
+                                          f"({exc.strerror or exc}); the study goes on without it")
+            if tmp is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(tmp)
+            return
+        self._evict()
+
     # -- size limit -------------------------------------------------------------------------
     @staticmethod
     def _touch(path: Path | None) -> None:
@@ -207,12 +264,14 @@ class StudyCache(hybrid.GroundCache):
             return
         entries = []
         for p in self.directory.iterdir():
-            if p.name.startswith(".") or not p.is_file() or p.suffix != ".npz":
+            if p.name.startswith(".") or not p.is_file():
                 continue
+            if p.suffix != ".npz" and not p.name.startswith("case-"):
+                continue  # a pass-by record goes with its data file
             with contextlib.suppress(OSError):
                 st = p.stat()
-                side = p.with_suffix(".json")
-                size = st.st_size + (side.stat().st_size if side.is_file() else 0)
+                side = p.with_suffix(".json") if p.suffix == ".npz" else p
+                size = st.st_size + (side.stat().st_size if side != p and side.is_file() else 0)
                 entries.append((st.st_mtime, size, p, side))
         total = sum(e[1] for e in entries)
         for _, size, p, side in sorted(entries, key=lambda e: e[0]):

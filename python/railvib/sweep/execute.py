@@ -105,7 +105,8 @@ class StudyResult:
     ``tasks``: the unique tasks of the graph by kind (passby, frequencies, ground,
     coupling); ``computed``: how many ground and pass-by evaluations actually ran
     (not served from the cache); ``resumed``: cases taken from a previous run's
-    records in the output folder; ``corrupted``: cache entries found bad (each once).
+    records in the output folder; ``cached``: cases whose results the cache held;
+    ``corrupted``: cache entries found bad (each once).
     """
 
     study: Study
@@ -117,6 +118,7 @@ class StudyResult:
     corrupted: list
     seconds: float
     dashboard: str | None = None
+    cached: int = 0
 
     def write(self, out_dir) -> Path:
         """Write the tables, the netCDF file and the page (:mod:`railvib.sweep.outputs`)."""
@@ -439,8 +441,19 @@ def _write_record(path: Path, result: CaseResult) -> None:
 
 def _read_record(path: Path, case: Case) -> CaseResult | None:
     try:
-        result = CaseResult.from_json(json.loads(path.read_text("utf-8")))
-    except (OSError, ValueError, TypeError):
+        data = json.loads(path.read_text("utf-8"))
+    except (OSError, ValueError):
+        return None
+    return _record_from(data, case)
+
+
+def _record_from(data, case: Case) -> CaseResult | None:
+    """The CaseResult of a record, for this case (its index in this study), or None."""
+    try:
+        from railvib.io import jsonable
+
+        result = CaseResult.from_json(dict(data, index=case.index, parameters=jsonable(case.parameters)))
+    except (TypeError, ValueError):
         return None
     return result if result.key == case.key else None
 
@@ -484,6 +497,18 @@ def run(study, client=None, cache=None, *, out_dir=None, workers: int | None = N
                     rec.stats["resumed"] = True
                     done[case.index] = rec
     resumed = len(done)
+    cached = 0
+    if cache is not None:
+        for case in study.cases:
+            if case.index not in done:
+                data = cache.get_case(case.key)
+                rec = None if data is None else _record_from(data, case)
+                if rec is not None:
+                    rec.stats["cached"] = True
+                    done[case.index] = rec
+                    cached += 1
+                    if out is not None:
+                        _write_record(_record_path(out, case), rec)
     todo = [c for c in study.cases if c.index not in done]
     own = None
     dashboard = None
@@ -502,7 +527,8 @@ def run(study, client=None, cache=None, *, out_dir=None, workers: int | None = N
                       f"{len(client.scheduler_info(n_workers=-1)['workers'])} workers; dashboard: "
                       f"{dashboard or 'not available (pip install bokeh)'}", file=sys.stderr, flush=True)
             futures, tasks = _submit(client, study.cases, todo, cache)
-            _collect(futures, todo, done, failures, out, progress, len(study.cases), resumed)
+            _collect(futures, todo, done, failures, out, cache, progress, len(study.cases),
+                     resumed + cached)
     finally:
         if own is not None:
             client.close()
@@ -513,16 +539,20 @@ def run(study, client=None, cache=None, *, out_dir=None, workers: int | None = N
     corrupted: list = []
     for r in cases:
         s = r.stats
-        if s.get("ground_key") not in seen_ground and not s.get("resumed"):
+        if s.get("resumed") or s.get("cached"):
+            continue
+        if s.get("ground_key") not in seen_ground:
             seen_ground.add(s.get("ground_key"))
             computed["ground"] += s.get("ground_computed", 0)
-        if s.get("passby_key") not in seen_passby and not s.get("resumed"):
+        if s.get("passby_key") not in seen_passby:
             seen_passby.add(s.get("passby_key"))
             computed["passby"] += int(bool(s.get("passby_computed")))
         corrupted += [c for c in s.get("corrupted", []) if c not in corrupted]
+    if cache is not None:
+        corrupted += [c for c in cache.corrupted if c not in corrupted]
     result = StudyResult(study=study, cases=cases, failures=sorted(failures, key=lambda f: f.index),
                          tasks=tasks, computed=computed, resumed=resumed, corrupted=corrupted,
-                         seconds=time.perf_counter() - t0, dashboard=dashboard)
+                         seconds=time.perf_counter() - t0, dashboard=dashboard, cached=cached)
     for c in corrupted:  # the workers warned in their processes; once here for the study
         warnings.warn(f"cache entry {c}: corrupted (it did not match its record); recomputed and "
                       "replaced", RuntimeWarning, stacklevel=2)
@@ -576,7 +606,7 @@ def _submit(client, all_cases, todo, cache):
     return futures, counts
 
 
-def _collect(futures, todo, done, failures, out, progress, n_total, resumed) -> None:
+def _collect(futures, todo, done, failures, out, cache, progress, n_total, resumed) -> None:
     """Take the coupling results as they finish (recorded at once), failures with their parameters."""
     from distributed import as_completed
 
@@ -604,6 +634,8 @@ def _collect(futures, todo, done, failures, out, progress, n_total, resumed) -> 
             done[idx] = result
             if out is not None:
                 _write_record(_record_path(out, case), result)
+            if cache is not None:
+                cache.put_case(case.key, result.to_json())
         fut.release()
         n_done += 1
         if line is not None:

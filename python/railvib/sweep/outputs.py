@@ -164,7 +164,7 @@ def _summary(result) -> dict:
     labels = {c.index: c.label() for c in result.study.cases}
     return {"study": result.study.name, "railvib_version": railvib.__version__,
             "cases": len(result.study.cases), "finished": len(result.cases),
-            "resumed": result.resumed, "tasks": result.tasks, "computed": result.computed,
+            "resumed": result.resumed, "cached": result.cached, "tasks": result.tasks, "computed": result.computed,
             "failures": [{"case": f.index, "parameters": f.parameters, "label": labels.get(f.index, ""),
                           "error": f.error} for f in result.failures],
             "corrupted_cache_entries": result.corrupted, "seconds": result.seconds,
