@@ -219,3 +219,30 @@ def test_a_worker_killed_mid_study_loses_no_case(base, tmp_path):
     assert [r.index for r in result.cases] == list(range(5))
     lines = (tmp_path / "out" / "cases.csv").read_text().splitlines()[1:]
     assert len(lines) == 5 * 2 and len(set(lines)) == 10  # every case x receiver once
+
+
+def test_realisations_average_as_the_averaged_cross_spectral_matrix(base, client, tmp_path):
+    from railvib import hybrid, run
+    from railvib.sweep.outputs import realisation_means
+
+    study = sweep.load_study(f'base = "{base}"\nrealisations = 2\n[grid]\n"train.speed" = [13.9]\n')
+    result = sweep.run(study, client=client, out_dir=tmp_path / "out", progress=False)
+    [row0, row1] = realisation_means(result)  # one case, two receivers
+    assert row0["realisations"] == 2 and row0["parameters"] == {"train.speed": 13.9}
+    # Independently: S_ww = Y^H <S_FF> Y from the two pass-bys' forces and one mobility.
+    runs = [run.run_scenario(c.scenario, None, progress=False, workers=1) for c in study.cases]
+    r0 = runs[0].response
+    F = np.stack([hybrid.force_spectra(x.passby.time, x.passby.sleeper_force_total,
+                                       n_fft=r0.inputs["n_fft"])[1] for x in runs])
+    f_all = hybrid.force_spectra(runs[0].passby.time, runs[0].passby.sleeper_force_total,
+                                 n_fft=r0.inputs["n_fft"])[0]
+    sel = np.searchsorted(f_all, r0.frequency)
+    S = np.mean([np.einsum("if,jf->fij", Fk[:, sel].conj(), Fk[:, sel]) for Fk in F], axis=0) / r0.duration
+    psd = hybrid.receiver_psd(None, r0.mobility, S_FF=S, method="full")
+    levels = hybrid.band_velocity_levels(r0.frequency, psd, r0.bands, r0.reference)
+    levels += hybrid.passage_time_correction_db(r0.duration, runs[0].built.train.length, 13.9)
+    # (a mean of the dB levels instead would be off by 0.018 dB in one band here)
+    assert np.max(np.abs(row0["band_levels"] - levels[0])) < 1e-6
+    assert np.max(np.abs(row1["band_levels"] - levels[1])) < 1e-6
+    assert row0["overall_min_db"] <= row0["overall_level_db"] <= row0["overall_max_db"]
+    assert (tmp_path / "out" / "realisations.csv").is_file()

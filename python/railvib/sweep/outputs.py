@@ -16,6 +16,9 @@ Files written to the output folder (:func:`write_study`):
   with their units; the levels, overall levels and criteria margins;
 - ``study.html`` with ``level_vs_<parameter>.png``: the overall level of each receiver
   against each numeric varied parameter, and a table of the worst cases;
+- ``realisations.csv`` (a study with ``realisations``): a row per case x receiver with
+  the realisations averaged, the averaged cross-spectral-matrix path
+  (:func:`realisation_means`): overall level, its spread over the seeds, band levels;
 - ``study.json``: the study (its text), the task counts, the evaluations computed,
   the failed cases with their parameters and errors, the wall time;
 - ``cases/``: one record per finished case (what a re-run resumes from).
@@ -35,7 +38,7 @@ from railvib import spectra
 from railvib.io import write_csv, write_json
 from railvib.scenario import schema
 
-__all__ = ["write_study", "case_columns", "band_columns"]
+__all__ = ["write_study", "case_columns", "band_columns", "realisation_means", "realisation_columns"]
 
 #: Worst cases listed in study.html.
 WORST_CASES = 10
@@ -120,6 +123,70 @@ def band_columns(result) -> list:
     return cols
 
 
+def realisation_means(result) -> list:
+    """The roughness realisations of each case averaged (a study with ``realisations``).
+
+    The receiver PSD averaged over the realisations is that of the averaged cross
+    spectral matrix, S_ww = Y^H <S_FF> Y (:func:`railvib.hybrid.receiver_psd` with
+    ``S_FF``): the realisations share the record length T, so the band powers average
+    the same way.  Returns one dict per case and receiver: ``parameters`` (without
+    ``roughness.seed``), ``receiver``, ``realisations`` (how many finished),
+    ``band_levels`` (dB, the judged basis), ``overall_level_db`` (from the averaged band
+    powers) and the ``overall_min_db`` / ``overall_max_db`` of the single realisations.
+    """
+    n = result.study.realisations
+    if n <= 1:
+        return []
+    groups: dict = {}
+    for c in result.cases:
+        groups.setdefault(c.index // n, []).append(c)
+    rows = []
+    for members in groups.values():
+        params = {k: v for k, v in members[0].parameters.items() if k != "roughness.seed"}
+        for i, rec in enumerate(members[0].receivers):
+            levels = np.array([_judged(c)[i] for c in members])
+            with np.errstate(divide="ignore"):
+                mean = 10 * np.log10(np.mean(10 ** (levels / 10), axis=0))
+                overall = 10 * np.log10(np.sum(10 ** (mean / 10)))
+            singles = [c.receivers[i]["overall_level_db"] for c in members]
+            rows.append({"parameters": params, "receiver": rec["name"], "realisations": len(members),
+                         "band_nominal": members[0].band_nominal, "band_levels": mean,
+                         "overall_level_db": overall, "overall_min_db": min(singles),
+                         "overall_max_db": max(singles), "reference": members[0].reference})
+    return rows
+
+
+def _judged(c) -> np.ndarray:
+    """A case's band levels on the basis its criteria judge (t_v when normalised)."""
+    if c.band_levels_passage is not None and "t_v" in c.basis:
+        return np.asarray(c.band_levels_passage)
+    return np.asarray(c.band_levels)
+
+
+def realisation_columns(result) -> list:
+    """The columns of ``realisations.csv`` (one row per case x receiver, seeds averaged)."""
+    rows = realisation_means(result)
+    if not rows:
+        return []
+    ref = f"dB re {rows[0]['reference']:g} m/s"
+    cols = []
+    for path in result.study.varied:
+        if path == "roughness.seed":
+            continue
+        vals = [_param_value(r["parameters"].get(path)) for r in rows]
+        numeric = all(isinstance(v, float) for v in vals)
+        cols.append((path, _unit(path) if numeric else "",
+                     np.array(vals, dtype=float) if numeric else [str(v) for v in vals]))
+    cols += [("receiver", "", [r["receiver"] for r in rows]),
+             ("realisations", "", np.array([r["realisations"] for r in rows], dtype=float)),
+             ("overall_level", ref, np.array([r["overall_level_db"] for r in rows])),
+             ("overall_level_min", ref, np.array([r["overall_min_db"] for r in rows])),
+             ("overall_level_max", ref, np.array([r["overall_max_db"] for r in rows]))]
+    for j, band in enumerate(rows[0]["band_nominal"]):
+        cols.append((f"level_{band:g}Hz", ref, np.array([r["band_levels"][j] for r in rows])))
+    return cols
+
+
 def _replace_atomically(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
     os.close(fd)
@@ -152,6 +219,9 @@ def write_study(result, out_dir) -> Path:
             _replace_atomically(out / "cases.parquet", lambda p: _parquet(p, cases))
             _replace_atomically(out / "bands.parquet", lambda p: _parquet(p, bands))
         _replace_atomically(out / "study.nc", lambda p: write_netcdf(p, result))
+        means = realisation_columns(result)
+        if means:
+            _replace_atomically(out / "realisations.csv", lambda p: write_csv(p, means))
     figures = _write_figures(result, out) if cases else []
     _replace_atomically(out / "study.html", lambda p: p.write_text(_html(result, figures), encoding="utf-8"))
     _replace_atomically(out / "study.json", lambda p: write_json(p, _summary(result)))

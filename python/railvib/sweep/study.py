@@ -83,6 +83,9 @@ class Study:
     varied: tuple[str, ...]
     cases: tuple[Case, ...]
     text: str = ""
+    #: Roughness realisations per case (``realisations``; 1 without): the seeds vary
+    #: fastest, so cases ``k * realisations ... (k + 1) * realisations - 1`` are one case's.
+    realisations: int = 1
 
 
 def _canonical(value):
@@ -385,7 +388,8 @@ def _expand(name, base, checked, fixed, grid, zipped, realisations, source, text
                 cases.append(Case(index=len(cases), parameters=params, scenario=scen))
     if errors:
         raise StudyError(errors, source)
-    return Study(name=name, base=base, varied=varied, cases=tuple(cases), text=text)
+    return Study(name=name, base=base, varied=varied, cases=tuple(cases), text=text,
+                 realisations=realisations)
 
 
 def _validate(data: dict) -> sc.Scenario:
