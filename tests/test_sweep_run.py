@@ -82,11 +82,14 @@ def test_a_case_equals_railvib_run_of_its_scenario(first):
                          - single.response.band_levels_passage)) < 1e-4
 
 
-def test_two_local_workers_give_the_same_results_bit_for_bit(first, base):
+def test_two_local_workers_give_the_same_results_bit_for_bit(first, base, capsys):
     study, result, _ = first
-    two = sweep.run(study, workers=2, progress=False)  # its own LocalCluster, closed at the end
+    two = sweep.run(study, workers=2)  # its own LocalCluster, closed at the end
     assert two.tasks == result.tasks
     assert _levels(two) == _levels(result)
+    err = capsys.readouterr().err
+    assert "on 2 workers; dashboard: " in err  # the dashboard address (or how to get one)
+    assert "railvib sweep: 100.0 % (3 of 3 cases, 0 failed, 10 of 10 tasks)" in err
 
 
 def test_a_repeated_study_is_served_from_the_cache(first, client):

@@ -419,8 +419,12 @@ def local_cluster(workers: int | None = None):
     per_task = max(1, cores // n)
     env = {name: str(per_task) for name in _THREAD_VARIABLES}
     env["RAILVIB_TASK_CORES"] = str(per_task)
-    # The workers import railvib as this process does.
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    # The workers import this railvib (a source tree on the path included).
+    import railvib
+
+    here = str(Path(railvib.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join([here] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+                                                  if p and p != here])
     return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=env,
                         dashboard_address=":0", scheduler_port=0, silence_logs=40)
 
@@ -526,9 +530,10 @@ def run(study, client=None, cache=None, *, out_dir=None, workers: int | None = N
                 print(f"railvib sweep: {len(todo)} of {len(study.cases)} cases to run on "
                       f"{len(client.scheduler_info(n_workers=-1)['workers'])} workers; dashboard: "
                       f"{dashboard or 'not available (pip install bokeh)'}", file=sys.stderr, flush=True)
-            futures, tasks = _submit(client, study.cases, todo, cache)
-            _collect(futures, todo, done, failures, out, cache, progress, len(study.cases),
-                     resumed + cached)
+            futures, tasks, others = _submit(client, study.cases, todo, cache)
+            _collect(futures, others if progress else [], todo, done, failures, out, cache, progress,
+                     len(study.cases), resumed + cached)
+            del others
     finally:
         if own is not None:
             client.close()
@@ -603,11 +608,13 @@ def _submit(client, all_cases, todo, cache):
             case.parameters, key=f"coupling-{case.key}", pure=False), pk, gk)
     counts = {"passby": len(passby_futures), "frequencies": len({p[1] for p in plans.values()}),
               "ground": len(ground_futures), "coupling": len(futures)}
-    return futures, counts
+    others = list(passby_futures.values()) + [p[2] for p in plans.values()] + list(ground_futures.values())
+    return futures, counts, others
 
 
-def _collect(futures, todo, done, failures, out, cache, progress, n_total, resumed) -> None:
-    """Take the coupling results as they finish (recorded at once), failures with their parameters."""
+def _collect(futures, others, todo, done, failures, out, cache, progress, n_total, resumed) -> None:
+    """Take the coupling results as they finish (recorded at once), failures with their parameters;
+    the progress line counts the cases and all the tasks (``others``: the shared ones)."""
     from distributed import as_completed
 
     from railvib._progress import ProgressLine
@@ -639,5 +646,7 @@ def _collect(futures, todo, done, failures, out, cache, progress, n_total, resum
         fut.release()
         n_done += 1
         if line is not None:
+            shared = sum(f.done() for f in others)
             line((resumed + n_done) / n_total,
-                 f"{resumed + n_done} of {n_total} cases, {len(failures)} failed")
+                 f"{resumed + n_done} of {n_total} cases, {len(failures)} failed, "
+                 f"{shared + n_done} of {len(others) + len(futures)} tasks")
