@@ -249,3 +249,34 @@ def test_realisations_average_as_the_averaged_cross_spectral_matrix(base, client
     assert np.max(np.abs(row1["band_levels"] - levels[1])) < 1e-6
     assert row0["overall_min_db"] <= row0["overall_level_db"] <= row0["overall_max_db"]
     assert (tmp_path / "out" / "realisations.csv").is_file()
+
+
+def test_a_ground_is_spread_over_the_workers_in_whole_blocks(base):
+    """Its frequency blocks run as parts on the workers; the receptances are those of one
+    serial evaluation, bit for bit (each block holds the same frequencies)."""
+    from railvib.sweep import execute as ex
+    from railvib.sweep.cache import passby_key
+
+    study = sweep.load_study(study_text(base, SPEEDS))
+    requests = []
+    for case in study.cases:
+        pb = ex.passby_task(case.scenario, passby_key(case.scenario), None)
+        requests.append(ex.frequencies_task(pb, case.scenario))
+    serial = ex.ground_task(study.cases[0].scenario, requests, None)
+    [(f, alpha)] = serial.tables.values()
+    assert f.size > hybrid_chunk() * ex.GROUND_PART_BLOCKS  # more than one part
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as c:
+        with distributed.get_task_stream(c) as stream:
+            spread = c.submit(ex.ground_task, study.cases[0].scenario, requests, None, pure=False).result()
+    parts = [t for t in stream.data if str(t["key"]).startswith("groundpart-")]
+    n_parts = -(-f.size // (hybrid_chunk() * ex.GROUND_PART_BLOCKS))
+    assert len(parts) == n_parts >= 2
+    [(f2, alpha2)] = spread.tables.values()
+    assert np.array_equal(f2, f) and np.array_equal(alpha2, alpha)
+
+
+def hybrid_chunk():
+    from railvib import hybrid
+
+    return hybrid.GROUND_CHUNK

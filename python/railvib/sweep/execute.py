@@ -11,7 +11,8 @@ The task graph of a study (every key a content hash, so identical work is one ta
   running :func:`railvib.hybrid.receiver_response` up to its ground evaluation);
 - ``ground-<sha>``: per ground (model, layers, component and options), the transfer
   receptances at the union of the frequencies its cases ask for, per geometry: a grid
-  over speeds or pads on one ground computes that ground once;
+  over speeds or pads on one ground computes that ground once; its frequency blocks
+  run as ``groundpart-<sha>`` tasks spread over the workers (:func:`_evaluate_spread`);
 - ``coupling-<sha>``: per case, :func:`railvib.hybrid.receiver_response` on the
   tabulated receptances (the same numbers the ground model gives at those frequencies,
   so a case equals ``railvib run`` of its scenario), the criteria
@@ -306,13 +307,54 @@ def ground_task(scenario, requests: list, cache: StudyCache | None) -> _GroundTa
         key = cache.key(ground, f, r0.x, r0.y, r0.component, r0.options) if cache is not None else None
         alpha = cache.get(key, shape=(f.size, r0.x.size)) if cache is not None else None
         if alpha is None:
-            alpha = hybrid._evaluate_ground(ground, f, r0.x, r0.y, r0.component, r0.options, None, None)
+            alpha = _evaluate_spread(scenario, ground, f, r0)
             computed += 1
             if cache is not None:
                 cache.put(key, alpha, cache.key_inputs(ground, f, r0.x, r0.y, r0.component, r0.options))
         tables[geo] = (f, alpha)
     return _GroundTable(repr(ground), getattr(ground, "slowest_wave_speed", None), tables, computed,
                         time.perf_counter() - t0, tuple(cache.corrupted) if cache is not None else ())
+
+
+#: Frequency blocks of a ground handed to one task when a ground is spread over the workers.
+GROUND_PART_BLOCKS = 4
+
+
+def _evaluate_spread(scenario, ground, f, req):
+    """The receptances at ``f``, the blocks of frequencies spread over the cluster's workers.
+
+    The parts are runs of whole blocks of :data:`railvib.hybrid.GROUND_CHUNK` frequencies
+    from the start of ``f``, so each block holds the same frequencies whatever the number
+    of parts or workers (the ground models' integration depends, in the last digits, on
+    the frequencies evaluated together): the result is the same bit for bit.  Outside a
+    Dask worker, or with one part, it is evaluated here.
+    """
+    step = hybrid.GROUND_CHUNK * GROUND_PART_BLOCKS
+    starts = list(range(0, f.size, step))
+    try:
+        from distributed import get_worker, worker_client
+
+        get_worker()
+    except (ImportError, ValueError):
+        return hybrid._evaluate_ground(ground, f, req.x, req.y, req.component, req.options, None, None)
+    if len(starts) <= 1:
+        return hybrid._evaluate_ground(ground, f, req.x, req.y, req.component, req.options, None, None)
+    with worker_client() as client:  # this task leaves its thread to the parts meanwhile
+        futures = [client.submit(ground_part_task, scenario, f[k:k + step], req.x, req.y, req.component,
+                                 req.options, key=f"groundpart-{_sha(repr(ground), f[k:k + step].tolist(), req.geometry)}",
+                                 pure=False)
+                   for k in starts]
+        parts = client.gather(futures)
+    return np.concatenate(parts, axis=0)
+
+
+def ground_part_task(scenario, f, x, y, component, options) -> np.ndarray:
+    """Receptances of a scenario's ground at a run of frequency blocks (a part of a ground)."""
+    from railvib import scenario as sc
+
+    _task_cores()
+    ground = sc.build(scenario, train=False).ground
+    return hybrid._evaluate_ground(ground, f, x, y, component, options, None, None)
 
 
 class TabulatedGround:
