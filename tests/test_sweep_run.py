@@ -178,7 +178,8 @@ def test_the_outputs_are_tidy_tables_a_netcdf_file_and_a_page(first):
     assert float(row[header.index("overall_level [dB re 1e-09 m/s]")]) == pytest.approx(
         result.cases[0].receivers[0]["overall_level_db"], abs=1e-6)
     with netcdf_file(out / "study.nc", "r", mmap=False) as nc:
-        assert nc.dimensions == {"case": 3, "receiver": 2, "band": len(result.cases[0].band_nominal)}
+        assert nc.dimensions == {"case": 3, "receiver": 2, "band": len(result.cases[0].band_nominal),
+                                 "train.speed": 3}
         assert nc.variables["parameter_0"].long_name == b"train.speed"
         assert nc.variables["parameter_0"].units == b"m/s"
         assert list(nc.variables["parameter_0"][:]) == [10.0, 13.9, 20.0]
@@ -280,3 +281,32 @@ def hybrid_chunk():
     from railvib import hybrid
 
     return hybrid.GROUND_CHUNK
+
+
+def test_the_netcdf_file_has_the_study_dimensions(first):
+    from scipy.io import netcdf_file
+
+    study, result, folder = first
+    with netcdf_file(folder / "out" / "study.nc", "r", mmap=False) as nc:
+        grid = nc.variables["velocity_level_grid"]
+        assert grid.dimensions == ("train.speed", "receiver", "band")
+        assert list(nc.variables["train.speed"][:]) == [10.0, 13.9, 20.0]
+        assert nc.variables["train.speed"].units == b"m/s"
+        assert np.array_equal(grid[2], np.array(result.cases[2].band_levels_passage))
+
+
+def test_a_grid_of_names_zipped_cases_and_realisations_in_the_netcdf_file(base, client, tmp_path):
+    from scipy.io import netcdf_file
+
+    study = sweep.load_study(f'base = "{base}"\nrealisations = 2\n[grid]\n"ground.preset" = ["soft", "stiff"]\n'
+                             '[cases]\n"train.speed" = [12.0]\n')
+    assert study.axes == (("ground.preset", ("soft", "stiff")), ("cases", (0,)), ("roughness.seed", (3, 4)))
+    result = sweep.run(study, client=client, out_dir=tmp_path / "out", progress=False)
+    assert result.tasks["ground"] == 2 and result.tasks["passby"] == 2  # the soil leaves the pass-by
+    with netcdf_file(tmp_path / "out" / "study.nc", "r", mmap=False) as nc:
+        grid = nc.variables["velocity_level_grid"]
+        assert grid.dimensions == ("ground.preset", "cases", "roughness.seed", "receiver", "band")
+        assert [b"".join(row).decode() for row in nc.variables["ground.preset_value"][:]] == ["soft", "stiff"]
+        assert list(nc.variables["roughness.seed"][:]) == [3.0, 4.0]
+        assert np.array_equal(grid[1, 0, 0], np.array(result.cases[2].band_levels_passage))
+    assert len((tmp_path / "out" / "realisations.csv").read_text().splitlines()) == 1 + 2 * 2

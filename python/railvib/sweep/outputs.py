@@ -13,7 +13,10 @@ Files written to the output folder (:func:`write_study`):
   installed;
 - ``study.nc``: netCDF-3 (CF-style, readable by ``xarray.open_dataset``): dimensions
   ``case``, ``receiver``, ``band``; the varied parameters as variables of ``case``
-  with their units; the levels, overall levels and criteria margins;
+  with their units; the levels, overall levels and criteria margins; and
+  ``velocity_level_grid`` on the study's own dimensions (one per grid key path, with
+  its values as coordinate and its unit, ``cases`` for the zipped lists,
+  ``roughness.seed`` for the realisations), receiver and band;
 - ``study.html`` with ``level_vs_<parameter>.png``: the overall level of each receiver
   against each numeric varied parameter, and a table of the worst cases;
 - ``realisations.csv`` (a study with ``realisations``): a row per case x receiver with
@@ -287,6 +290,7 @@ def write_netcdf(path, result) -> None:
 
         var("velocity_level", stack(lambda c: c.band_levels), ("case", "receiver", "band"), ref,
             "third-octave r.m.s. vertical velocity level over T")
+        _grid_variables(nc, result, stack, n_r, n_b, ref)
         var("velocity_level_passage", stack(lambda c: c.band_levels_passage), ("case", "receiver", "band"),
             ref, "third-octave r.m.s. vertical velocity level normalised to the passage time")
         overall = np.full((len(cs), n_r), np.nan)
@@ -306,6 +310,44 @@ def write_netcdf(path, result) -> None:
                         m[i, j] = float(val) if val is not None else np.nan
                 var(f"{cname}_margin", m, ("case", "receiver"), "dB",
                     f"{cname} margin (positive: the criterion is exceeded)")
+
+
+def _grid_variables(nc, result, stack, n_r: int, n_b: int, ref: str) -> None:
+    """The levels on the study's own dimensions: one per axis (a grid key, ``cases``,
+    ``roughness.seed``), named by the key path with its values as coordinate, then
+    receiver and band (NaN for a case that did not finish)."""
+    axes = result.study.axes
+    if not axes:
+        return
+    shape = tuple(len(values) for _, values in axes)
+    if int(np.prod(shape)) != len(result.study.cases):
+        return
+    for name, values in axes:
+        nc.createDimension(name, len(values))
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            v = nc.createVariable(name, "d", (name,))
+            v[:] = np.array(values, dtype=float)
+            v.units = (_unit(name) or "1") if name != "cases" else "1"
+            v.long_name = name if name != "cases" else "index into the zipped lists of [cases]"
+        else:
+            texts = [str(x).encode("utf-8") for x in values]
+            width = max(len(t) for t in texts)
+            nc.createDimension(f"{name}_length", width)
+            chars = np.zeros((len(texts), width), dtype="S1")
+            for i, t in enumerate(texts):
+                chars[i, :len(t)] = np.frombuffer(t, dtype="S1")
+            v = nc.createVariable(f"{name}_value", "c", (name, f"{name}_length"))
+            v[:] = chars
+            v.long_name = name
+    dims = tuple(name for name, _ in axes) + ("receiver", "band")
+    full = np.full((len(result.study.cases), n_r, n_b), np.nan)
+    for k, case_levels in zip([c.index for c in result.cases], stack(lambda c: _judged(c))):
+        full[k] = case_levels
+    v = nc.createVariable("velocity_level_grid", "d", dims)
+    v[:] = full.reshape(shape + (n_r, n_b))
+    v.units = ref
+    v.long_name = "third-octave r.m.s. vertical velocity level (judged basis) on the study's dimensions"
+    v._FillValue = np.nan
 
 
 def _numeric_parameters(result) -> list:

@@ -86,6 +86,10 @@ class Study:
     #: Roughness realisations per case (``realisations``; 1 without): the seeds vary
     #: fastest, so cases ``k * realisations ... (k + 1) * realisations - 1`` are one case's.
     realisations: int = 1
+    #: The study as an array: (name, values) per axis in the order the cases run through
+    #: them (the last fastest): each grid key, then ``"cases"`` (the index into the zipped
+    #: lists) and ``"roughness.seed"`` (the realisations); case index = its flat position.
+    axes: tuple = ()
 
 
 def _canonical(value):
@@ -388,8 +392,13 @@ def _expand(name, base, checked, fixed, grid, zipped, realisations, source, text
                 cases.append(Case(index=len(cases), parameters=params, scenario=scen))
     if errors:
         raise StudyError(errors, source)
+    axes = tuple((k, tuple(checked[("grid", k)][1])) for k in grid_keys)
+    if zip_keys:
+        axes += (("cases", tuple(range(n_zip))),)
+    if realisations > 1:
+        axes += (("roughness.seed", tuple(seeds)),)
     return Study(name=name, base=base, varied=varied, cases=tuple(cases), text=text,
-                 realisations=realisations)
+                 realisations=realisations, axes=axes)
 
 
 def _validate(data: dict) -> sc.Scenario:
