@@ -24,7 +24,8 @@ process per core (``workers`` to choose fewer); each task then gets
 workers): the time-domain engine runs with that many threads (at most 2), BLAS/OpenMP
 with that many (``OMP_NUM_THREADS`` and friends, set before the worker starts), and
 the compiled core's own thread pools, which size themselves by the cores a thread may
-run on, see only the task's cores (the task's thread is pinned to them).  On a
+run on, see only the task's cores (a ground that evaluates in parallel, the 2.5D BE
+solver, runs on a thread pinned to them).  On a
 cluster of your own, set ``RAILVIB_TASK_CORES`` in the workers' environment the same
 way (cores of the machine / worker threads on it).
 """
@@ -133,9 +134,14 @@ class StudyResult:
 # ---------------------------------------------------------------------------
 
 
-def _task_cores() -> int:
-    """The cores a task may use (``RAILVIB_TASK_CORES``, else the process's); pins the
-    calling thread to them so that thread pools sized by the visible cores fit."""
+def _task_cores(pin: bool = False) -> int:
+    """The cores a task may use (``RAILVIB_TASK_CORES``, else the process's).
+
+    ``pin``: also pin the calling thread to that many cores, for the compiled core's
+    thread pools, which size themselves by the cores a thread may run on (a ground that
+    ``evaluates_in_parallel``, the 2.5D BE solver).  Other tasks are not pinned: they
+    use the threads they are given, and the operating system moves them off a busy core.
+    """
     allowed = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else [0]
     text = os.environ.get("RAILVIB_TASK_CORES")
     if not text:
@@ -144,7 +150,7 @@ def _task_cores() -> int:
         k = max(1, int(text))
     except ValueError:
         return len(allowed)
-    if k < len(allowed) and hasattr(os, "sched_setaffinity"):
+    if pin and k < len(allowed) and hasattr(os, "sched_setaffinity"):
         try:
             from distributed import get_worker
 
@@ -293,8 +299,8 @@ def ground_task(scenario, requests: list, cache: StudyCache | None) -> _GroundTa
     from railvib import scenario as sc
 
     t0 = time.perf_counter()
-    _task_cores()
     ground = sc.build(scenario, train=False).ground
+    _task_cores(pin=ground.evaluates_in_parallel)
     by_geometry: dict = {}
     for req in requests:
         if isinstance(req, _Failed):  # that case fails in its coupling; the others go on
@@ -352,8 +358,8 @@ def ground_part_task(scenario, f, x, y, component, options) -> np.ndarray:
     """Receptances of a scenario's ground at a run of frequency blocks (a part of a ground)."""
     from railvib import scenario as sc
 
-    _task_cores()
     ground = sc.build(scenario, train=False).ground
+    _task_cores(pin=ground.evaluates_in_parallel)
     return hybrid._evaluate_ground(ground, f, x, y, component, options, None, None)
 
 
