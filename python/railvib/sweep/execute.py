@@ -310,7 +310,7 @@ def ground_task(scenario, requests: list, cache: StudyCache | None) -> _GroundTa
     for geo, reqs in sorted(by_geometry.items()):
         r0 = reqs[0]
         f = np.unique(np.concatenate([r.f for r in reqs]))
-        key = cache.key(ground, f, r0.x, r0.y, r0.component, r0.options) if cache is not None else None
+        key = cache.key(ground, f, r0.x, r0.y, r0.component, r0.options) if cache is not None else ""
         alpha = cache.get(key, shape=(f.size, r0.x.size)) if cache is not None else None
         if alpha is None:
             alpha = _evaluate_spread(scenario, ground, f, r0)

@@ -85,7 +85,7 @@ def case_columns(result) -> list:
     if not per_case:
         return []
     n_rows = [len(c.receivers) for c in result.cases]
-    cols = [("case", "", np.repeat([c.index for c in result.cases], n_rows).astype(float))]
+    cols: list = [("case", "", np.repeat([c.index for c in result.cases], n_rows).astype(float))]
     cols += _param_columns(result, n_rows)
     for j, (name, unit, _) in enumerate(per_case[0]):
         values = [v for table in per_case for v in table[j][2]]
@@ -112,7 +112,7 @@ def band_columns(result) -> list:
         return []
     ref = f"dB re {result.cases[0].reference:g} m/s"
     n_rows = [len(c.receivers) * len(c.band_nominal) for c in result.cases]
-    cols = [("case", "", np.array([r[0].index for r in rows], dtype=float))]
+    cols: list = [("case", "", np.array([r[0].index for r in rows], dtype=float))]
     cols += _param_columns(result, n_rows)
     cols += [("receiver", "", [r[1]["name"] for r in rows]),
              ("band_nominal", "Hz", np.array([r[2] for r in rows], dtype=float)),

@@ -275,7 +275,7 @@ def _study_from_data(data: dict, default: str, source: str, folder: Path, text: 
     if len(set(lengths.values())) > 1:
         err.errors.append("cases: the lists must have one length (they are zipped), not "
                           + ", ".join(f"{k!r}: {n}" for k, n in lengths.items()))
-    seen = {}
+    seen: dict[str, str] = {}
     for table_name, table in (("set", fixed), ("grid", grid), ("cases", zipped)):
         for k in table:
             if k in seen:
@@ -349,7 +349,7 @@ def _expand(name, base, checked, fixed, grid, zipped, realisations, source, text
     zip_keys = list(zipped)
     n_zip = len(next(iter(zipped.values()))) if zipped else 1
     combos = list(itertools.product(*[range(len(grid[k])) for k in grid_keys])) if grid_keys else [()]
-    seeds = [None]
+    seeds: list[int | None] = [None]
     if realisations > 1:
         first = base.roughness.seed if base.roughness.seed is not None else 0
         seeds = [first + r for r in range(realisations)]
@@ -358,7 +358,8 @@ def _expand(name, base, checked, fixed, grid, zipped, realisations, source, text
         raise StudyError([f"the study expands to {n_cases} cases, more than {MAX_CASES}: "
                           "split it into smaller studies"], source)
     varied = tuple(grid_keys + zip_keys + (["roughness.seed"] if realisations > 1 else []))
-    errors, cases = [], []
+    errors: list[str] = []
+    cases: list[Case] = []
     for combo in combos:
         for j in range(n_zip):
             for seed in seeds:
