@@ -363,6 +363,20 @@ def ground_part_task(scenario, f, x, y, component, options) -> np.ndarray:
     return hybrid._evaluate_ground(ground, f, x, y, component, options, None, None)
 
 
+def run_tables():
+    """``(summary, receiver_table)``: the functions behind ``railvib run``'s ``summary.json``
+    and ``receivers.csv``, so that a study's cases report exactly what a run does (they
+    live in ``railvib.report.data`` where railvib has a report package, else in
+    ``railvib.run``)."""
+    import importlib
+
+    try:
+        data = importlib.import_module("railvib.report.data")
+    except ImportError:
+        data = importlib.import_module("railvib.run")
+    return data._summary, data._receiver_table
+
+
 class TabulatedGround:
     """A ground model that returns receptances computed before (a :class:`_GroundTable`),
     exactly, at the frequencies and positions they were computed for; anything else is
@@ -409,7 +423,7 @@ def coupling_task(pb: _PassByResult, table: _GroundTable, scenario, case_index: 
                                       fta_category=a.fta_category, fta_events=a.fta_events)
     run = rrun.ScenarioRun(scenario=scenario, built=built, passby=pb.passby, response=response,
                            criteria=criteria, stage_seconds={})
-    summary = rrun._summary(run)
+    summary = run_tables()[0](run)
     from railvib.io import jsonable
 
     receivers = jsonable(summary["receivers"])

@@ -78,7 +78,9 @@ def _param_columns(result, rows_per_case: list) -> list:
 
 def case_columns(result) -> list:
     """The columns of ``cases.csv`` as (name, unit, values)."""
-    from railvib.run import _receiver_table
+    from railvib.sweep.execute import run_tables
+
+    _receiver_table = run_tables()[1]
 
     per_case = [_receiver_table({"receivers": c.receivers}, f"dB re {c.reference:g} m/s")
                 for c in result.cases]
