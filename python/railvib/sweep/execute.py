@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from railvib import hybrid
+from railvib.timedomain import PassBy
 from railvib.sweep.cache import StudyCache, passby_inputs, passby_key
 from railvib.sweep.study import Case, Study
 
@@ -169,7 +170,7 @@ def _task_cores(pin: bool = False) -> int:
 
 @dataclass(frozen=True)
 class _PassByResult:
-    passby: object
+    passby: PassBy
     computed: bool
     seconds: float
     corrupted: tuple
@@ -637,7 +638,9 @@ def _submit(client, all_cases, todo, cache):
     digits, on the frequencies evaluated together): a resumed study gives the same
     numbers as one run at once, and finds the ground in the cache.
     """
-    passby_futures, plans, groups = {}, {}, {}
+    passby_futures: dict = {}
+    plans: dict = {}
+    groups: dict = {}
     todo_grounds = {_ground_id(c.scenario) for c in todo}
     for case in all_cases:
         if _ground_id(case.scenario) not in todo_grounds:
