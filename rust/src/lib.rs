@@ -17,6 +17,7 @@ pub mod track_fe;
 pub mod twisted;
 pub mod vehicle;
 #[cfg(feature = "bem")] pub mod bem;
+#[cfg(feature = "bem")] pub mod febe;
 pub mod fe25d;
 
 #[cfg(feature = "python")]

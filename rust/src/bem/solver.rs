@@ -66,6 +66,9 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 use std::time::Instant;
 
+/// The raw per-domain H and G blocks (for the FE-BE coupling).
+pub mod blocks;
+
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// |y| below which a node lies on the mirror axis y = 0, m
 const AXIS_TOL: f64 = 1e-9;

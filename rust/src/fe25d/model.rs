@@ -290,6 +290,25 @@ impl FeModel {
     pub fn n_dof(&self) -> usize {
         self.n_eq
     }
+
+    /// Number of nodes of the section.
+    pub fn n_nodes(&self) -> usize {
+        self.n_nodes
+    }
+
+    /// Equation number of (node, component): None if fixed (or out of range).
+    pub fn dof_of(&self, node: usize, c: usize) -> Option<usize> {
+        if node < self.n_nodes && c < 3 {
+            self.dof[3 * node + c]
+        } else {
+            None
+        }
+    }
+
+    /// The sparsity pattern (equation pairs) of S and its values at (omega, k).
+    pub fn pattern_values(&self, omega: f64, k: f64) -> (&[Pair<usize, usize>], Vec<C64>) {
+        (&self.pattern, self.entries.iter().map(|e| Self::value(e, omega, k)).collect())
+    }
     pub fn n_nonzeros(&self) -> usize {
         self.entries.len()
     }

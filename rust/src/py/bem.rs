@@ -9,7 +9,7 @@ use crate::bem::green::Material;
 use crate::bem::solver::{Bc, DomainSpec, Model, Problem};
 
 /// One BE sub-domain: (cp, cs, rho, loss_factor, element indices, flipped flags).
-type DomainArg<'py> = (f64, f64, f64, f64, Vec<i64>, Vec<bool>);
+pub(crate) type DomainArg<'py> = (f64, f64, f64, f64, Vec<i64>, Vec<bool>);
 
 /// An index from Python checked against `0..n`: `name = value` and the valid
 /// range in the message (Python ints arrive as i64, so a negative index is
@@ -63,6 +63,40 @@ fn solve<'py>(
     wavenumbers: Vec<Vec<f64>>,
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
+    let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs)?;
+    let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+    let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
+    let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+        let model = Model::new(problem)?;
+        let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
+        Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
+    })?;
+    let info = PyDict::new(py);
+    info.set_item("assembly_seconds", timing.assembly)?;
+    info.set_item("integral_seconds", timing.integrals)?;
+    info.set_item("solve_seconds", timing.solve)?;
+    info.set_item("pairs", timing.pairs)?;
+    info.set_item("system_size", timing.system_size)?;
+    info.set_item("n_dof", n_dof)?;
+    info.set_item("symmetric", sym)?;
+    info.set_item("distinct_element_integrals", counts.0)?;
+    info.set_item("node_element_pairs", counts.1)?;
+    let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
+    Ok((arrays, info))
+}
+
+/// The BE problem from the binding's arguments (every index checked).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn problem_from_args(
+    nodes: PyReadonlyArray2<'_, f64>,
+    elements: PyReadonlyArray2<'_, i64>,
+    domains: Vec<DomainArg<'_>>,
+    bc_ca: PyReadonlyArray2<'_, Complex64>,
+    bc_cb: PyReadonlyArray2<'_, Complex64>,
+    truncated_ends: Vec<(i64, i64)>,
+    loads: Vec<(i64, i64)>,
+    outputs: Vec<(i64, f64)>,
+) -> PyResult<Problem> {
     let nodes = nodes.as_array();
     let elements = elements.as_array();
     let ca = bc_ca.as_array();
@@ -118,7 +152,7 @@ fn solve<'py>(
     let bc = (0..nodes.nrows())
         .map(|n| [0, 1, 2].map(|c| Bc { ca: ca[(n, c)], cb: cb[(n, c)] }))
         .collect();
-    let problem = Problem {
+    Ok(Problem {
         nodes: nodes.rows().into_iter().map(|r| [r[0], r[1]]).collect(),
         elements: els,
         domains: doms,
@@ -126,35 +160,21 @@ fn solve<'py>(
         truncated_ends,
         loads,
         outputs,
-    };
-    let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
-    let k_edge: Vec<Option<Complex64>> = match &edge_wavenumbers {
+    })
+}
+
+/// The edge wavenumbers (one per frequency) or None for every frequency.
+pub(crate) fn edge_wavenumbers_per_frequency(edge_wavenumbers: Option<&PyReadonlyArray1<'_, Complex64>>, n: usize) -> PyResult<Vec<Option<Complex64>>> {
+    match edge_wavenumbers {
         Some(k) => {
             let s = k.as_slice()?;
-            if s.len() != omegas.len() {
+            if s.len() != n {
                 return Err(PyValueError::new_err("edge_wavenumbers: one per frequency"));
             }
-            s.iter().map(|&v| Some(v)).collect()
+            Ok(s.iter().map(|&v| Some(v)).collect())
         }
-        None => vec![None; omegas.len()],
-    };
-    let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
-        let model = Model::new(problem)?;
-        let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
-        Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
-    })?;
-    let info = PyDict::new(py);
-    info.set_item("assembly_seconds", timing.assembly)?;
-    info.set_item("integral_seconds", timing.integrals)?;
-    info.set_item("solve_seconds", timing.solve)?;
-    info.set_item("pairs", timing.pairs)?;
-    info.set_item("system_size", timing.system_size)?;
-    info.set_item("n_dof", n_dof)?;
-    info.set_item("symmetric", sym)?;
-    info.set_item("distinct_element_integrals", counts.0)?;
-    info.set_item("node_element_pairs", counts.1)?;
-    let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
-    Ok((arrays, info))
+        None => Ok(vec![None; n]),
+    }
 }
 
 /// The largest system of the LU benchmark: 2^13 unknowns (a 1.1 GB matrix).

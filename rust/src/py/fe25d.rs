@@ -18,7 +18,7 @@ type SpringArg = (usize, i64, f64, f64, f64, f64);
 /// An assembled 2.5D FE section (matrices and symbolic LU kept between calls).
 #[pyclass(name = "Fe25dModel", module = "railvib._core", frozen)]
 pub struct PyFe25dModel {
-    model: FeModel,
+    pub(crate) model: FeModel,
 }
 
 #[pymethods]

@@ -9,6 +9,7 @@ use pyo3::types::PyDict;
 
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
+#[cfg(feature = "bem")] mod febe;
 mod fe25d;
 
 use crate::error::{PythonKind, RailvibError as CoreError};
@@ -194,6 +195,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fe_track_layout, m)?)?;
     m.add_class::<timedomain::TimeDomainSimulation>()?;
     #[cfg(feature = "bem")] bem::register(m)?;
+    #[cfg(feature = "bem")] febe::register(m)?;
     fe25d::register(m)?;
     Ok(())
 }

@@ -1,0 +1,647 @@
+//! 2.5D finite elements coupled to the 2.5D boundary elements (thesis eqs.
+//! 2.16-2.21): a structure (tunnel lining, slab, a block of soil) meshed with
+//! the solid elements of [`crate::fe25d`] in contact with the BE ground of
+//! [`crate::bem`].
+//!
+//! Conventions: those of both parts (time `exp(+i omega t)`, field
+//! `exp(-i k x)`, z downward, SI units).  The FE nodes on the interface are
+//! the BE nodes there (pairs `(fe node, be node)` at the same point).
+//!
+//! Coupling.  On the interface the BE traction `t^(d)` of sub-domain d is
+//! the traction on d with d's OUTWARD normal, i.e. the force per area the
+//! structure applies to the soil; the soil applies `-t^(d)` to the
+//! structure, whose consistent nodal forces are (thesis eq. 2.19)
+//!
+//!   F_I = -sum_d T^(d) t^(d),   T_ab = int N_a N_b J ds   (per component),
+//!
+//! over the interface elements of d.  The unknowns are the displacements of
+//! every BE node (shared with the FE at the interface), the unknown BE
+//! tractions (one triple per sub-domain at an interface node: several BE
+//! sub-domains may touch the structure; one triple shared with the sign of
+//! each side at a BE-BE interface node; at the other nodes the boundary
+//! conditions `ca u + cb t = cc` of the BE model give t or u), and the FE
+//! displacements off the interface.  The equations are the BE equations of
+//! every sub-domain and the FE equations
+//!
+//!   S_II u_I + S_IR u_R + sum_d T^(d) t^(d) = F_I,   S_RI u_I + S_RR u_R = F_R,
+//!
+//! the system of eq. 2.21 written with the BE equations `H u = G t` rather
+//! than `G^-1 H u = t` (no inverse of G).
+//!
+//! Solver: the FE DOFs off the interface (R) are condensed first with the
+//! sparse LU of S_RR (symbolic analysis once per model):
+//! `S_c = S_II - S_IR S_RR^-1 S_RI`, `F_c = F_I - S_IR S_RR^-1 F_R`, so that
+//! the dense system has only the BE unknowns (the interface displacements
+//! and tractions and the BE nodes' unknowns); a lining meshed several
+//! elements thick, or a slab and a track on it, would otherwise enlarge the
+//! dense LU, whose cost grows with the cube of its size, while the sparse
+//! condensation costs about one sparse solve per interface DOF.  The FE
+//! displacements at R outputs are recovered as
+//! `u_R = S_RR^-1 F_R - S_RR^-1 S_RI u_I`.
+
+use crate::bem::solver::blocks::{shape_functions, DomainBlocks};
+use crate::bem::solver::{lu_solve, Model as BeModel, Problem};
+use crate::error::{RailvibError, Result};
+use crate::fe25d::model::FeModel;
+use faer::linalg::solvers::SolveCore;
+use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
+use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
+use faer::{Conj, Mat};
+use num_complex::Complex64 as C64;
+use rayon::prelude::*;
+use std::time::Instant;
+
+const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
+
+/// A unit point force (1 N at x = 0, flat in k) at a node.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Load {
+    /// at an FE node (component 0 x, 1 y, 2 z)
+    Fe { node: usize, component: usize },
+    /// at a BE node off the interface with a traction boundary condition
+    /// (applied as the traction `N_node / w`, `w = int N_node J`, as the BE model does)
+    Be { node: usize, component: usize },
+}
+
+/// A receiver: the displacement (x, y, z) at an FE node or at a point of a BE element.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Output {
+    Fe { node: usize },
+    Be { element: usize, xi: f64 },
+    /// a point (y, z) inside BE sub-domain `domain` (by the boundary integral
+    /// representation; the sub-domain must have no truncated ends)
+    Interior { domain: usize, y: f64, z: f64 },
+}
+
+/// How the traction component of a (sub-domain, node) enters.
+#[derive(Clone, Copy, Debug)]
+enum Traction {
+    /// `t = sign x[col]`
+    Unknown(usize, f64),
+    /// from the boundary condition `ca u + cb t = cc`: `t = (cc - ca u) / cb`
+    Bc(C64, C64),
+}
+
+/// Timing of a batch (seconds summed over the pairs).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Timing {
+    /// BE integrals + FE condensation + fill of the dense system
+    pub assembly: f64,
+    /// the BE integrals alone
+    pub be_integrals: f64,
+    /// the sparse FE condensation alone
+    pub fe_condensation: f64,
+    /// dense LU and solve
+    pub solve: f64,
+    pub pairs: usize,
+    pub system_size: usize,
+}
+
+/// The sparse FE condensation plan (see the module doc).
+struct Condensation {
+    /// number of interface DOFs (3 per interface pair) and of the others
+    n_i: usize,
+    n_r: usize,
+    /// entries of S by block: (row, col, index into the pattern)
+    ii: Vec<(usize, usize, usize)>,
+    ir: Vec<(usize, usize, usize)>,
+    ri: Vec<(usize, usize, usize)>,
+    /// S_RR: pattern indices in the order of its symbolic matrix
+    rr: Vec<usize>,
+    rr_symbolic: Option<(SymbolicSparseColMat<usize>, Argsort<usize>, SymbolicLu<usize>)>,
+    /// per FE equation: Ok(interface position) or Err(R position)
+    place: Vec<std::result::Result<usize, usize>>,
+}
+
+/// The coupled model (FE section borrowed, BE model owned).
+pub struct Coupled<'a> {
+    fe: &'a FeModel,
+    be: BeModel,
+    /// (fe node, be node)
+    interface: Vec<(usize, usize)>,
+    /// per BE node and component: the column of u (None: u = 0)
+    u_col: Vec<[Option<usize>; 3]>,
+    /// per sub-domain, per local node, per component
+    traction: Vec<Vec<[Traction; 3]>>,
+    /// first row of each sub-domain's BE equations; then the FE rows
+    be_row0: Vec<usize>,
+    fe_row0: usize,
+    n: usize,
+    /// per sub-domain: its interface elements (element index)
+    interface_elements: Vec<Vec<usize>>,
+    cond: Condensation,
+    loads: Vec<Load>,
+    /// BE loads: (load, sub-domain, local node, component, 1 / w)
+    be_loads: Vec<(usize, usize, usize, usize, f64)>,
+    outputs: Vec<Output>,
+}
+
+impl<'a> Coupled<'a> {
+    /// Validate and set up.  `be_problem`'s own loads and outputs must be
+    /// empty (the coupled model's are `loads` and `outputs`); its boundary
+    /// conditions at interface nodes are ignored.
+    pub fn new(fe: &'a FeModel, mut be_problem: Problem, interface: &[(usize, usize)], loads: &[Load], outputs: &[Output]) -> Result<Coupled<'a>> {
+        be_problem.loads.clear();
+        be_problem.outputs.clear();
+        let n_be = be_problem.nodes.len();
+        if interface.is_empty() {
+            return Err(RailvibError::invalid("interface", "no node pairs", "the FE section and the BE mesh must share at least one element edge"));
+        }
+        let mut fe_of_be: Vec<Option<usize>> = vec![None; n_be];
+        let mut be_of_fe: Vec<Option<usize>> = vec![None; fe.n_nodes()];
+        for (p, &(nf, nb)) in interface.iter().enumerate() {
+            let label = format!("interface[{p}]");
+            if nf >= fe.n_nodes() {
+                return Err(RailvibError::invalid(&label, format!("({nf}, {nb})"), &format!("FE node must be in [0, {}]", fe.n_nodes() - 1)));
+            }
+            if nb >= n_be {
+                return Err(RailvibError::invalid(&label, format!("({nf}, {nb})"), &format!("BE node must be in [0, {}]", n_be.saturating_sub(1))));
+            }
+            if fe_of_be[nb].is_some() || be_of_fe[nf].is_some() {
+                return Err(RailvibError::invalid(&label, format!("({nf}, {nb})"), "each FE and BE node may appear in one interface pair only"));
+            }
+            for c in 0..3 {
+                if fe.dof_of(nf, c).is_none() {
+                    return Err(RailvibError::invalid(&label, format!("({nf}, {nb})"), &format!("FE node {nf} on the interface has a fixed component {c}: interface nodes must be free")));
+                }
+            }
+            fe_of_be[nb] = Some(nf);
+            be_of_fe[nf] = Some(nb);
+        }
+        let be = BeModel::new(be_problem)?;
+        let pr = &be.problem;
+        let dn = be.domain_node_lists();
+        let nd_of = be.node_domain_lists();
+        // interface elements: all three nodes on the interface (a BE element
+        // with only some of them would carry a traction the FE does not see)
+        let mut interface_elements = vec![Vec::new(); pr.domains.len()];
+        for (d, dom) in pr.domains.iter().enumerate() {
+            for &(e, _) in &dom.elements {
+                let on = pr.elements[e].iter().filter(|&&n| fe_of_be[n].is_some()).count();
+                if on == 3 {
+                    interface_elements[d].push(e);
+                } else if on > 0 {
+                    let el = pr.elements[e];
+                    return Err(RailvibError::invalid(
+                        &format!("BE elements[{e}]"),
+                        format!("{el:?}"),
+                        &format!("has {on} of its 3 nodes on the FE-BE interface: an element is either wholly on the interface or has no interface node"),
+                    ));
+                }
+            }
+        }
+        // unknowns
+        let mut n = 0usize;
+        let mut next = || {
+            n += 1;
+            n - 1
+        };
+        let mut u_col = vec![[None; 3]; n_be];
+        let mut traction: Vec<Vec<[Traction; 3]>> = dn.iter().map(|nodes| vec![[Traction::Bc(ZERO, ZERO); 3]; nodes.len()]).collect();
+        let local = |d: usize, node: usize| dn[d].binary_search(&node).ok();
+        for node in 0..n_be {
+            let ds = &nd_of[node];
+            if fe_of_be[node].is_some() {
+                u_col[node] = [Some(next()), Some(next()), Some(next())];
+                for &d in ds {
+                    let ii = local(d, node).ok_or_else(|| RailvibError::System(format!("BE node {node} missing in sub-domain {d}")))?;
+                    traction[d][ii] = [0, 1, 2].map(|_| Traction::Unknown(next(), 1.0));
+                }
+            } else if ds.len() == 2 {
+                u_col[node] = [Some(next()), Some(next()), Some(next())];
+                let cols = [next(), next(), next()];
+                for (&d, s) in ds.iter().zip([1.0, -1.0]) {
+                    let ii = local(d, node).ok_or_else(|| RailvibError::System(format!("BE node {node} missing in sub-domain {d}")))?;
+                    traction[d][ii] = cols.map(|c| Traction::Unknown(c, s));
+                }
+            } else if let Some(&d) = ds.first() {
+                let ii = local(d, node).ok_or_else(|| RailvibError::System(format!("BE node {node} missing in sub-domain {d}")))?;
+                for c in 0..3 {
+                    let bc = pr.bc[node][c];
+                    if bc.cb != ZERO {
+                        u_col[node][c] = Some(next());
+                        traction[d][ii][c] = Traction::Bc(bc.ca, bc.cb);
+                    } else {
+                        traction[d][ii][c] = Traction::Unknown(next(), 1.0);
+                    }
+                }
+            }
+        }
+        let mut be_row0 = Vec::new();
+        let mut rows = 0;
+        for nodes in dn {
+            be_row0.push(rows);
+            rows += 3 * nodes.len();
+        }
+        let fe_row0 = rows;
+        rows += 3 * interface.len();
+        if rows != n {
+            return Err(RailvibError::System(format!("FE-BE layout: {rows} equations for {n} unknowns")));
+        }
+        let cond = Condensation::new(fe, interface)?;
+        // loads
+        let mut be_loads = Vec::new();
+        for (l, &ld) in loads.iter().enumerate() {
+            let label = format!("loads[{l}]");
+            match ld {
+                Load::Fe { node, component } => {
+                    if component > 2 || node >= fe.n_nodes() {
+                        return Err(RailvibError::invalid(&label, format!("FE node {node}, component {component}"), &format!("node in [0, {}], component 0, 1 or 2", fe.n_nodes() - 1)));
+                    }
+                    if fe.dof_of(node, component).is_none() {
+                        return Err(RailvibError::invalid(&label, format!("FE node {node}, component {component}"), "the loaded DOF is fixed"));
+                    }
+                }
+                Load::Be { node, component } => {
+                    if component > 2 || node >= n_be {
+                        return Err(RailvibError::invalid(&label, format!("BE node {node}, component {component}"), &format!("node in [0, {}], component 0, 1 or 2", n_be - 1)));
+                    }
+                    if fe_of_be[node].is_some() {
+                        return Err(RailvibError::invalid(&label, format!("BE node {node}"), "is on the FE-BE interface: load the FE node there instead"));
+                    }
+                    if nd_of[node].len() != 1 {
+                        return Err(RailvibError::invalid(&label, format!("BE node {node}"), "point loads must be at a node of one sub-domain (not an interface)"));
+                    }
+                    let bc = pr.bc[node][component];
+                    if bc.ca != ZERO || bc.cb == ZERO {
+                        return Err(RailvibError::invalid(&label, format!("BE node {node}, component {component}"), "the loaded node component must have a traction boundary condition (ca = 0, cb != 0)"));
+                    }
+                    let d = nd_of[node][0];
+                    let ii = local(d, node).ok_or_else(|| RailvibError::System(format!("BE node {node} missing in sub-domain {d}")))?;
+                    let mut w = 0.0;
+                    for &(e, _) in &pr.domains[d].elements {
+                        if let Some(a) = pr.elements[e].iter().position(|&m| m == node) {
+                            w += be.element_traction_matrix(e)[a].iter().sum::<f64>();
+                        }
+                    }
+                    be_loads.push((l, d, ii, component, 1.0 / w));
+                }
+            }
+        }
+        for (o, &out) in outputs.iter().enumerate() {
+            let label = format!("outputs[{o}]");
+            match out {
+                Output::Fe { node } if node >= fe.n_nodes() => {
+                    return Err(RailvibError::invalid(&label, format!("FE node {node}"), &format!("must be in [0, {}]", fe.n_nodes() - 1)));
+                }
+                Output::Be { element, xi } if element >= pr.elements.len() || !(-1.0..=1.0).contains(&xi) => {
+                    return Err(RailvibError::invalid(&label, format!("BE element {element}, xi {xi}"), &format!("element in [0, {}], xi in [-1, 1]", pr.elements.len() - 1)));
+                }
+                Output::Interior { domain, y, z } => {
+                    // checks the point and the sub-domain once
+                    be.interior_point_rows(1.0, 0.0, domain, [y, z]).map_err(|e| RailvibError::invalid(&label, format!("({y}, {z}) in sub-domain {domain}"), &e.to_string()))?;
+                }
+                _ => {}
+            }
+        }
+        Ok(Coupled {
+            fe,
+            be,
+            interface: interface.to_vec(),
+            u_col,
+            traction,
+            be_row0,
+            fe_row0,
+            n,
+            interface_elements,
+            cond,
+            loads: loads.to_vec(),
+            be_loads,
+            outputs: outputs.to_vec(),
+        })
+    }
+
+    /// Size of the dense system.
+    pub fn system_size(&self) -> usize {
+        self.n
+    }
+    /// FE DOFs condensed by the sparse LU (off the interface).
+    pub fn condensed_dofs(&self) -> usize {
+        self.cond.n_r
+    }
+
+    /// The u column of interface DOF p (pair p / 3, component p % 3).
+    fn interface_u(&self, p: usize) -> Option<usize> {
+        self.u_col[self.interface[p / 3].1][p % 3]
+    }
+
+    /// Solve one (omega, k): displacements [output][component][load].
+    pub fn solve_pair(&self, omega: f64, kx: f64, k_edge: Option<C64>, timing: &mut Timing) -> Result<Vec<C64>> {
+        let t0 = Instant::now();
+        let blocks = self.be.domain_matrices(omega, kx, k_edge);
+        let t1 = Instant::now();
+        let nl = self.loads.len();
+        let fe_loads: Vec<(usize, usize)> = (self.loads.iter().enumerate())
+            .filter_map(|(l, ld)| match *ld {
+                Load::Fe { node, component } => self.fe.dof_of(node, component).map(|eq| (l, eq)),
+                Load::Be { .. } => None,
+            })
+            .collect();
+        let (s_c, f_c, x_r) = self.cond.condense(self.fe, omega, kx, &fe_loads, nl)?;
+        let t2 = Instant::now();
+        let (a, mut rhs) = self.fill(&blocks, &s_c, &f_c);
+        let t3 = Instant::now();
+        lu_solve(a, rhs.as_mut()).map_err(|e| match e {
+            RailvibError::Singular(m) => RailvibError::Singular(format!("FE-BE system at f = {} Hz, k = {kx} rad/m: {m}", omega / (2.0 * std::f64::consts::PI))),
+            e => e,
+        })?;
+        let t4 = Instant::now();
+        let x = rhs;
+        let n_i = self.cond.n_i;
+        // interior receivers: u(p) = G_p t - H_p u
+        let mut interior = Vec::new();
+        for &op in &self.outputs {
+            if let Output::Interior { domain, y, z } = op {
+                let (hp, gp) = self.be.interior_point_rows(omega, kx, domain, [y, z])?;
+                let nodes = &self.be.domain_node_lists()[domain];
+                let mut u = vec![[ZERO; 3]; nl];
+                for (kk, &node) in nodes.iter().enumerate() {
+                    for c in 0..3 {
+                        for l in 0..nl {
+                            let uc = self.u_col[node][c].map_or(ZERO, |col| x[(col, l)]);
+                            let mut t = match self.traction[domain][kk][c] {
+                                Traction::Unknown(col, s) => x[(col, l)] * s,
+                                Traction::Bc(ca, cb) => -(ca * uc) / cb,
+                            };
+                            for &(bl, bd, bk, bc, tval) in &self.be_loads {
+                                if (bl, bd, bk, bc) == (l, domain, kk, c) {
+                                    t += tval;
+                                }
+                            }
+                            for j in 0..3 {
+                                u[l][j] += gp[(j, 3 * kk + c)] * t - hp[(j, 3 * kk + c)] * uc;
+                            }
+                        }
+                    }
+                }
+                interior.push(u);
+            }
+        }
+        let mut next_interior = 0;
+        let mut out = vec![ZERO; self.outputs.len() * 3 * nl];
+        let u_of = |col: Option<usize>, l: usize| col.map_or(ZERO, |c| x[(c, l)]);
+        for (o, &op) in self.outputs.iter().enumerate() {
+            if let Output::Interior { .. } = op {
+                for c in 0..3 {
+                    for l in 0..nl {
+                        out[(o * 3 + c) * nl + l] = interior[next_interior][l][c];
+                    }
+                }
+                next_interior += 1;
+                continue;
+            }
+            for c in 0..3 {
+                for l in 0..nl {
+                    let v = match op {
+                        Output::Interior { .. } => ZERO,
+                        Output::Be { element, xi } => {
+                            let nsh = shape_functions(xi);
+                            let el = self.be.problem.elements[element];
+                            (0..3).map(|k| u_of(self.u_col[el[k]][c], l) * nsh[k]).sum()
+                        }
+                        Output::Fe { node } => match self.fe.dof_of(node, c).map(|eq| self.cond.place[eq]) {
+                            None => ZERO,
+                            Some(Ok(p)) => u_of(self.interface_u(p), l),
+                            Some(Err(r)) => {
+                                let xr = x_r.as_ref().ok_or_else(|| RailvibError::System("FE recovery missing".into()))?;
+                                let mut v = xr[(r, n_i + l)];
+                                for p in 0..n_i {
+                                    v -= xr[(r, p)] * u_of(self.interface_u(p), l);
+                                }
+                                v
+                            }
+                        },
+                    };
+                    out[(o * 3 + c) * nl + l] = v;
+                }
+            }
+        }
+        if out.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
+            return Err(RailvibError::Singular(format!("non-finite FE-BE solution at omega = {omega}, k_x = {kx}")));
+        }
+        timing.assembly += (t3 - t0).as_secs_f64();
+        timing.be_integrals += (t1 - t0).as_secs_f64();
+        timing.fe_condensation += (t2 - t1).as_secs_f64();
+        timing.solve += (t4 - t3).as_secs_f64();
+        timing.pairs += 1;
+        timing.system_size = self.n;
+        Ok(out)
+    }
+
+    /// The dense system: BE equations of every sub-domain, then the
+    /// condensed FE equations with the interface forces.
+    fn fill(&self, blocks: &[DomainBlocks], s_c: &Mat<C64>, f_c: &Mat<C64>) -> (Mat<C64>, Mat<C64>) {
+        let nl = self.loads.len();
+        let mut a = Mat::<C64>::zeros(self.n, self.n);
+        let mut rhs = Mat::<C64>::zeros(self.n, nl);
+        let pr = &self.be.problem;
+        let dn = self.be.domain_node_lists();
+        for (d, b) in blocks.iter().enumerate() {
+            let nodes = &dn[d];
+            let r0 = self.be_row0[d];
+            for (kk, &node) in nodes.iter().enumerate() {
+                for c in 0..3 {
+                    let col = 3 * kk + c;
+                    let ucol = self.u_col[node][c];
+                    match self.traction[d][kk][c] {
+                        Traction::Unknown(tc, s) => {
+                            for r in 0..3 * nodes.len() {
+                                a[(r0 + r, tc)] -= b.g[(r, col)] * s;
+                            }
+                        }
+                        Traction::Bc(ca, cb) => {
+                            if let (Some(uc), true) = (ucol, ca != ZERO) {
+                                let f = ca / cb;
+                                for r in 0..3 * nodes.len() {
+                                    a[(r0 + r, uc)] += b.g[(r, col)] * f;
+                                }
+                            }
+                        }
+                    }
+                    if let Some(uc) = ucol {
+                        for r in 0..3 * nodes.len() {
+                            a[(r0 + r, uc)] += b.h[(r, col)];
+                        }
+                    }
+                }
+            }
+            for &(l, dl, kk, c, tval) in &self.be_loads {
+                if dl == d {
+                    for r in 0..3 * nodes.len() {
+                        rhs[(r0 + r, l)] += b.g[(r, 3 * kk + c)] * tval;
+                    }
+                }
+            }
+        }
+        // FE rows: S_c u_I + sum_d T^(d) t^(d) = F_c
+        let n_i = self.cond.n_i;
+        for p in 0..n_i {
+            let row = self.fe_row0 + p;
+            for q in 0..n_i {
+                if let Some(uc) = self.interface_u(q) {
+                    a[(row, uc)] += s_c[(p, q)];
+                }
+            }
+            for l in 0..nl {
+                rhs[(row, l)] += f_c[(p, l)];
+            }
+        }
+        let pos: std::collections::HashMap<usize, usize> = self.interface.iter().enumerate().map(|(p, &(_, nb))| (nb, p)).collect();
+        for (d, els) in self.interface_elements.iter().enumerate() {
+            for &e in els {
+                let t = self.be.element_traction_matrix(e);
+                let el = pr.elements[e];
+                for (ka, na) in el.iter().enumerate() {
+                    let pa = pos[na];
+                    let Ok(kb_a) = dn[d].binary_search(na) else { continue };
+                    let _ = kb_a;
+                    for (kb, nb) in el.iter().enumerate() {
+                        let Ok(lb) = dn[d].binary_search(nb) else { continue };
+                        for c in 0..3 {
+                            if let Traction::Unknown(tc, s) = self.traction[d][lb][c] {
+                                a[(self.fe_row0 + 3 * pa + c, tc)] += C64::new(t[ka][kb] * s, 0.0);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        (a, rhs)
+    }
+
+    /// Solve all pairs (omega_i, k_ij) in parallel; per frequency a flat vector
+    /// [k][output][component][load], and the summed timing.
+    pub fn solve_grid(&self, omegas: &[f64], ks: &[Vec<f64>], k_edge: &[Option<C64>]) -> Result<(Vec<Vec<C64>>, Timing)> {
+        if ks.len() != omegas.len() || k_edge.len() != omegas.len() {
+            return Err(RailvibError::invalid("wavenumbers", ks.len(), "one wavenumber list (and edge wavenumber) per frequency"));
+        }
+        for (i, &w) in omegas.iter().enumerate() {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(RailvibError::invalid(&format!("frequencies[{i}]"), w / (2.0 * std::f64::consts::PI), "must be finite and > 0 Hz"));
+            }
+            if let Some(k) = ks[i].iter().find(|k| !k.is_finite()) {
+                return Err(RailvibError::invalid(&format!("wavenumbers[{i}]"), k, "must be finite"));
+            }
+        }
+        for (i, dom) in self.be.problem.domains.iter().enumerate() {
+            if !(dom.material.loss_factor > 0.0) && k_edge.iter().any(|k| k.is_some()) {
+                return Err(RailvibError::invalid(&format!("domains[{i}].material.loss_factor"), dom.material.loss_factor, "must be > 0 with edge elements"));
+            }
+        }
+        let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
+        let per = self.outputs.len() * 3 * self.loads.len();
+        let results: Vec<Result<(Vec<C64>, Timing)>> = crate::parallel::install(|| {
+            pairs
+                .par_iter()
+                .map(|&(i, j)| {
+                    let mut t = Timing::default();
+                    let r = self.solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
+                    Ok((r, t))
+                })
+                .collect()
+        })?;
+        let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
+        let mut timing = Timing { system_size: self.n, ..Default::default() };
+        for (&(i, j), r) in pairs.iter().zip(results) {
+            let (v, t) = r?;
+            out[i][j * per..(j + 1) * per].copy_from_slice(&v);
+            timing.assembly += t.assembly;
+            timing.be_integrals += t.be_integrals;
+            timing.fe_condensation += t.fe_condensation;
+            timing.solve += t.solve;
+            timing.pairs += t.pairs;
+        }
+        Ok((out, timing))
+    }
+}
+
+impl Condensation {
+    fn new(fe: &FeModel, interface: &[(usize, usize)]) -> Result<Condensation> {
+        let n_eq = fe.n_dof();
+        let mut place: Vec<std::result::Result<usize, usize>> = vec![Err(usize::MAX); n_eq];
+        let mut is_i = vec![false; n_eq];
+        for (p, &(nf, _)) in interface.iter().enumerate() {
+            for c in 0..3 {
+                let eq = fe.dof_of(nf, c).ok_or_else(|| RailvibError::System(format!("interface FE node {nf} has a fixed DOF")))?;
+                place[eq] = Ok(3 * p + c);
+                is_i[eq] = true;
+            }
+        }
+        let mut n_r = 0;
+        for eq in 0..n_eq {
+            if !is_i[eq] {
+                place[eq] = Err(n_r);
+                n_r += 1;
+            }
+        }
+        let (pattern, _) = fe.pattern_values(0.0, 0.0);
+        let (mut ii, mut ir, mut ri, mut rr, mut rr_pairs) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (idx, pp) in pattern.iter().enumerate() {
+            match (place[pp.row], place[pp.col]) {
+                (Ok(a), Ok(b)) => ii.push((a, b, idx)),
+                (Ok(a), Err(b)) => ir.push((a, b, idx)),
+                (Err(a), Ok(b)) => ri.push((a, b, idx)),
+                (Err(a), Err(b)) => {
+                    rr.push(idx);
+                    rr_pairs.push(Pair::new(a, b));
+                }
+            }
+        }
+        let rr_symbolic = if n_r > 0 {
+            let (sym, argsort) = SymbolicSparseColMat::try_new_from_indices(n_r, n_r, &rr_pairs)
+                .map_err(|e| RailvibError::System(format!("sparse pattern of the condensed FE DOFs: {e:?}")))?;
+            let lu = SymbolicLu::try_new(sym.as_ref()).map_err(|e| RailvibError::System(format!("symbolic LU: {e:?}")))?;
+            Some((sym, argsort, lu))
+        } else {
+            None
+        };
+        Ok(Condensation { n_i: 3 * interface.len(), n_r, ii, ir, ri, rr, rr_symbolic, place })
+    }
+
+    /// (S_c, F_c, X = S_RR^-1 [S_RI | F_R]) at (omega, k); `loads` the FE
+    /// loads (load index, equation) of `nl` load cases.
+    fn condense(&self, fe: &FeModel, omega: f64, k: f64, loads: &[(usize, usize)], nl: usize) -> Result<(Mat<C64>, Mat<C64>, Option<Mat<C64>>)> {
+        let (_, vals) = fe.pattern_values(omega, k);
+        let n_i = self.n_i;
+        let mut s_c = Mat::<C64>::zeros(n_i, n_i);
+        for &(a, b, idx) in &self.ii {
+            s_c[(a, b)] += vals[idx];
+        }
+        let mut f_c = Mat::<C64>::zeros(n_i, nl);
+        let mut x_r = None;
+        if let Some((sym, argsort, lu_sym)) = &self.rr_symbolic {
+            let rr_vals: Vec<C64> = self.rr.iter().map(|&i| vals[i]).collect();
+            let a = SparseColMat::new_from_argsort(sym.clone(), argsort, &rr_vals).map_err(|e| RailvibError::System(format!("sparse matrix: {e:?}")))?;
+            let f = omega / (2.0 * std::f64::consts::PI);
+            let lu = Lu::try_new_with_symbolic(lu_sym.clone(), a.as_ref())
+                .map_err(|e| RailvibError::Singular(format!("FE part of the FE-BE model off the interface at f = {f} Hz, k = {k} rad/m ({e:?}): is a part of the section free to move?")))?;
+            let mut b = Mat::<C64>::zeros(self.n_r, n_i + nl);
+            for &(r, p, idx) in &self.ri {
+                b[(r, p)] += vals[idx];
+            }
+            for &(l, eq) in loads {
+                if let Err(r) = self.place[eq] {
+                    b[(r, n_i + l)] += C64::new(1.0, 0.0);
+                }
+            }
+            lu.solve_in_place_with_conj(Conj::No, b.as_mut());
+            for &(p, r, idx) in &self.ir {
+                let v = vals[idx];
+                for q in 0..n_i {
+                    s_c[(p, q)] -= v * b[(r, q)];
+                }
+                for l in 0..nl {
+                    f_c[(p, l)] -= v * b[(r, n_i + l)];
+                }
+            }
+            x_r = Some(b);
+        }
+        for &(l, eq) in loads {
+            if let Ok(p) = self.place[eq] {
+                f_c[(p, l)] += C64::new(1.0, 0.0);
+            }
+        }
+        Ok((s_c, f_c, x_r))
+    }
+}
+

@@ -1,0 +1,90 @@
+//! Bindings of the FE-BE coupled solver (`railvib.ground.febe25d.Model`).
+
+use numpy::{Complex64, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use super::bem::{edge_wavenumbers_per_frequency, problem_from_args, DomainArg};
+use super::fe25d::PyFe25dModel;
+use crate::febe::{Coupled, Load, Output};
+
+fn nonneg(name: &str, v: i64) -> PyResult<usize> {
+    usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v}: must be >= 0")))
+}
+
+/// Solve the FE section `fe` coupled to a BE mesh over (frequency,
+/// wavenumber) pairs.  `interface`: (FE node, BE node) pairs; `loads`:
+/// ("fe" | "be", node, component); `outputs`: ("fe", node, 0, 0), ("be",
+/// element, xi, 0) or ("interior", sub-domain, y, z).  Returns (per frequency a complex array flattened as
+/// [k][output][component x,y,z][load], info dict).
+#[pyfunction]
+#[pyo3(signature = (fe, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, interface, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
+#[allow(clippy::too_many_arguments)]
+fn febe25d_solve<'py>(
+    py: Python<'py>,
+    fe: PyRef<'py, PyFe25dModel>,
+    nodes: PyReadonlyArray2<'py, f64>,
+    elements: PyReadonlyArray2<'py, i64>,
+    domains: Vec<DomainArg<'py>>,
+    bc_ca: PyReadonlyArray2<'py, Complex64>,
+    bc_cb: PyReadonlyArray2<'py, Complex64>,
+    truncated_ends: Vec<(i64, i64)>,
+    interface: Vec<(i64, i64)>,
+    loads: Vec<(String, i64, i64)>,
+    outputs: Vec<(String, i64, f64, f64)>,
+    frequencies: PyReadonlyArray1<'py, f64>,
+    wavenumbers: Vec<Vec<f64>>,
+    edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
+) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
+    super::guarded("febe25d_solve", || {
+        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, Vec::new(), Vec::new())?;
+        let interface = (interface.iter().enumerate())
+            .map(|(p, &(a, b))| Ok((nonneg(&format!("interface[{p}] FE node"), a)?, nonneg(&format!("interface[{p}] BE node"), b)?)))
+            .collect::<PyResult<Vec<_>>>()?;
+        let loads = (loads.iter().enumerate())
+            .map(|(l, (kind, n, c))| {
+                let (node, component) = (nonneg(&format!("loads[{l}] node"), *n)?, nonneg(&format!("loads[{l}] component"), *c)?);
+                match kind.as_str() {
+                    "fe" => Ok(Load::Fe { node, component }),
+                    "be" => Ok(Load::Be { node, component }),
+                    k => Err(PyValueError::new_err(format!("loads[{l}] kind = {k:?}: must be 'fe' or 'be'"))),
+                }
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let outputs = (outputs.iter().enumerate())
+            .map(|(o, (kind, i, xi, z))| {
+                let i_u = nonneg(&format!("outputs[{o}] index"), *i);
+                match kind.as_str() {
+                    "fe" => Ok(Output::Fe { node: i_u? }),
+                    "be" => Ok(Output::Be { element: i_u?, xi: *xi }),
+                    "interior" => Ok(Output::Interior { domain: i_u?, y: *xi, z: *z }),
+                    k => Err(PyValueError::new_err(format!("outputs[{o}] kind = {k:?}: must be 'fe', 'be' or 'interior'"))),
+                }
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+        let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
+        let fe_model = &fe.model;
+        let (res, timing, condensed) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+            let model = Coupled::new(fe_model, problem, &interface, &loads, &outputs)?;
+            let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
+            Ok((r, t, model.condensed_dofs()))
+        })?;
+        let info = PyDict::new(py);
+        info.set_item("assembly_seconds", timing.assembly)?;
+        info.set_item("be_integral_seconds", timing.be_integrals)?;
+        info.set_item("fe_condensation_seconds", timing.fe_condensation)?;
+        info.set_item("solve_seconds", timing.solve)?;
+        info.set_item("pairs", timing.pairs)?;
+        info.set_item("system_size", timing.system_size)?;
+        info.set_item("condensed_fe_dofs", condensed)?;
+        let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
+        Ok((arrays, info))
+    })
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(febe25d_solve, m)?)?;
+    Ok(())
+}
