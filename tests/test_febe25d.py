@@ -237,6 +237,7 @@ def test_free_section_at_rest_is_a_singular_matrix_error_not_nan():
         fb.forced_response(sec, [0.0], [0.0], [(0, "z")], [(0, "z")])
 
 
-def test_fe_be_model_is_not_built_yet():
-    with pytest.raises(NotImplementedError, match="not built yet"):
-        fb.Model()
+def test_fe_be_model_names_a_bad_section():
+    # the FE-BE model itself is tested in tests/test_febe_coupling.py and test_febe_tunnel.py
+    with pytest.raises(ValueError, match="section"):
+        fb.Model(section=None, mesh=None, materials=(), load_node=0)

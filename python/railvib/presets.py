@@ -86,3 +86,64 @@ def ground(name: str, **options):
 from railvib.vehicle import convurt_car, convurt_train, test_train_3car  # noqa: E402
 
 __all__ += ["convurt_car", "convurt_train", "test_train_3car"]
+
+
+# --- Tunnels (FE lining coupled to the BE ground, railvib.ground.febe25d) ---
+
+
+def pip_tunnel(ground: str = "full_space", n_around: int = 48, n_through: int = 1, depth: float = 20.0,
+               surface_element_length: float = 0.5, surface_width: float = 60.0):
+    """The Pipe-in-Pipe reference tunnel of the literature (Forrest & Hunt 2006).
+
+    Inner radius 2.75 m, a 0.25 m concrete lining (E 50 GPa, nu 0.3,
+    2500 kg/m^3, loss factor 0.03) in soil with cp 944 m/s, cs 309 m/s,
+    2000 kg/m^3, loss factor 0.1; ``ground="full_space"`` or
+    ``"half_space"`` (axis ``depth`` m below a free surface meshed over
+    ``surface_width`` m with ``surface_element_length`` m elements: the
+    default 0.5 m meets 8 nodes per shear wavelength up to 80 Hz).
+    ``n_around`` elements around (48: 10 nodes per shear wavelength of the
+    soil at 150 Hz on the lining's outer surface).  Returns a
+    :class:`railvib.ground.febe25d.Model` loaded at the invert.
+    """
+    from railvib import _validate as v
+    from railvib.ground import Layer
+    from railvib.ground import febe25d as fb
+
+    ground = v.one_of("ground", ground, ("full_space", "half_space"))
+    lining = fb.SolidMaterial(young=50e9, poisson=0.3, density=2500.0, loss_factor=0.03)
+    soil = Layer(None, cp=944.0, cs=309.0, rho=2000.0, loss_factor=0.1)
+    return fb.lined_tunnel(2.75, 0.25, lining, soil, n_around=n_around, n_through=n_through,
+                           depth=None if ground == "full_space" else depth,
+                           surface_element_length=surface_element_length, surface_width=surface_width)
+
+
+def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_density: float = 7200.0,
+                   n_around: int = 32, surface_element_length: float = 0.5, surface_width: float = 60.0,
+                   full_space: bool = False):
+    """The CONVURT tunnel of the thesis (app. A): a cast-iron lining of external radius
+    1.953 m, 0.022 m thick (table A.2: E 1.2e11 Pa, nu 0.3, 7200 kg/m^3), its axis
+    ``depth`` m (about 28 m) deep in the deep London-clay layer of table A.3 (cp 1571,
+    cs 220 m/s, 1980 kg/m^3, loss factor 2 x 0.039).
+
+    ``wall_thickness`` and ``wall_density`` give the equivalent wall of thesis 4.2.3 (the
+    thickness grows inwards from the external radius).  The lining's loss factor is not
+    in the thesis: 0.02 is used.  Not modelled yet: the concrete invert and the upper soil
+    layer (the tunnel is in a homogeneous half-space, or a full space with
+    ``full_space=True``).
+    """
+    from railvib import _validate as v
+    from railvib.ground import Layer
+    from railvib.ground import febe25d as fb
+
+    t = v.positive("wall_thickness", wall_thickness)
+    if not t < 1.953:
+        v._fail("wall_thickness", t, "must be < the external radius 1.953 m")
+    lining = fb.SolidMaterial(young=1.2e11, poisson=0.3, density=v.positive("wall_density", wall_density),
+                              loss_factor=0.02)
+    soil = Layer(None, cp=1571.0, cs=220.0, rho=1980.0, loss_factor=2 * 0.039)
+    return fb.lined_tunnel(1.953 - t, t, lining, soil, n_around=n_around, n_through=1,
+                           depth=None if full_space else depth, surface_element_length=surface_element_length,
+                           surface_width=surface_width)
+
+
+__all__ += ["pip_tunnel", "convurt_tunnel"]

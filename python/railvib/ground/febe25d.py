@@ -27,8 +27,28 @@ positive sense of the (y, z) plane, from +y towards +z: the signed area
 ``(y1 - y0)(z2 - z0) - (z1 - z0)(y2 - y0)`` of corners 0, 1, 2 is positive
 (on a drawing with y to the right and z down the page, clockwise).
 
-The coupling of these elements to the 2.5D boundary-element ground (the FE-BE
-:class:`Model`) is not built yet.
+FE-BE coupling (:class:`Model`, thesis eqs. 2.16-2.21): the section is
+coupled to the boundary elements of :mod:`railvib.ground.bem25d` through
+shared nodes (an FE element edge and a BE element on the same three nodes).
+The BE traction ``t`` on the interface (with the outward normal of the BE
+sub-domain: the force per area the structure applies to the soil) becomes
+the FE nodal forces ``F_I = -T t``, ``T_ab = int N_a N_b J ds``.  Per (f, k)
+the Rust core (``railvib._core.febe25d_solve``) condenses the FE DOFs off the
+interface by a sparse LU, assembles the BE equations of every sub-domain
+with the condensed FE equations into one dense system and solves it (faer,
+rayon over the pairs, GIL released).  The model implements
+:class:`railvib.ground.GroundModel`: ``transfer_receptance(f, x, y,
+component="zz", z=None, wavenumbers=None)`` from a unit point force at the
+model's load node (the invert of a tunnel) at x = 0; receivers on FE nodes,
+on the BE boundary, or (full space) inside the ground.  Half-space models
+measure receivers from the surface point above the tunnel axis (z defaults
+to 0, the surface); full-space models from the axis (z required; 10 m above
+the axis is z = -10).  :func:`lined_tunnel` builds the circular lined tunnel.
+
+Not yet available: BE boundaries with corners (the BE free term is that of a
+smooth boundary, so an FE block cannot reach the free surface at an angle),
+an invert slab, box tunnels and embankments, gmsh input, receivers inside FE
+elements (between nodes), the mirror symmetry in the coupled solve.
 """
 
 from __future__ import annotations
@@ -40,13 +60,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from railvib import _validate as v
+from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
+from railvib.ground.layered import Layer, rayleigh_speed
 
 __all__ = ["SolidMaterial", "Element", "Beam", "Spring", "NodeMass", "Section", "Model",
-           "plate_strip", "forced_response", "receptance", "dispersion_frequencies",
+           "plate_strip", "lined_tunnel", "wavenumber_panels", "forced_response", "receptance", "dispersion_frequencies",
            "dispersion_wavenumbers", "plate_strip_cut_on_frequencies", "plate_strip_mobility",
            "ALUMINIUM"]
 
 _COMPONENTS = {"x": 0, "y": 1, "z": 2}
+_AXES = _COMPONENTS
+#: parity of the components under x -> -x (u_c(-k) = p_c p_l u_c(k))
+_PARITY = np.array([-1.0, 1.0, 1.0])
 
 
 def _core():
@@ -543,16 +568,474 @@ def plate_strip_mobility(f, width: float, thickness: float, material: SolidMater
 # --------------------------------------------------------------------------
 
 
-class Model:
-    """The FE-BE ground model (FE structure coupled to the 2.5D BE ground).
+def _shape1d(xi: float) -> np.ndarray:
+    return np.array([0.5 * xi * (xi - 1.0), 1.0 - xi * xi, 0.5 * xi * (xi + 1.0)])
 
-    Not built yet: the finite-element section (:class:`Section`,
-    :func:`forced_response`, :func:`receptance`, dispersion) is available, the
-    coupling to the boundary-element ground is not.
+
+def _locate_on_boundary(mesh, y: float, z: float, tol: float):
+    """(element, xi) of the point (y, z) on a quadratic BE element, or None."""
+    el = mesh.elements
+    x = mesh.nodes[el]                                   # (n_e, 3, 2)
+    p = np.array([y, z])
+    lo, hi = x.min(axis=1) - tol, x.max(axis=1) + tol
+    cand = np.flatnonzero(np.all((lo - 0.5 * (hi - lo) <= p) & (p <= hi + 0.5 * (hi - lo)), axis=1))
+    for e in cand:
+        xs = x[e]
+        best = None
+        for xi in np.linspace(-1.0, 1.0, 9):
+            for _ in range(30):
+                n = _shape1d(xi)
+                dn = np.array([xi - 0.5, -2.0 * xi, xi + 0.5])
+                r = n @ xs - p
+                t = dn @ xs
+                step = (r @ t) / (t @ t)
+                xi = float(np.clip(xi - step, -1.0, 1.0))
+                if abs(step) < 1e-13:
+                    break
+            d = float(np.linalg.norm(_shape1d(xi) @ xs - p))
+            if best is None or d < best[0]:
+                best = (d, xi)
+        if best[0] <= tol:
+            return int(e), best[1]
+    return None
+
+
+def _find_interface(section: Section, mesh, tol: float) -> tuple:
+    """(FE node, BE node) pairs of the nodes at the same point (within tol, m)."""
+    pairs = []
+    fe = section.nodes
+    for b, xb in enumerate(mesh.nodes):
+        d = np.hypot(fe[:, 0] - xb[0], fe[:, 1] - xb[1])
+        a = int(np.argmin(d))
+        if d[a] <= tol:
+            pairs.append((a, b))
+    return tuple(pairs)
+
+
+def _fe_edges(section: Section) -> set:
+    """The element edges of a section as (corner, mid, corner) triples, both orientations."""
+    out = set()
+    for e in section.elements:
+        nd = e.nodes
+        if len(nd) == 8:
+            edges = [(nd[0], nd[4], nd[1]), (nd[1], nd[5], nd[2]), (nd[2], nd[6], nd[3]), (nd[3], nd[7], nd[0])]
+        else:
+            edges = [(nd[0], nd[3], nd[1]), (nd[1], nd[4], nd[2]), (nd[2], nd[5], nd[0])]
+        for a, m, b in edges:
+            out.add((a, m, b))
+            out.add((b, m, a))
+    return out
+
+
+@dataclass(frozen=True)
+class Model(GroundModel):
+    """An FE structure (or a block of soil) coupled to the 2.5D BE ground.
+
+    Parameters
+    ----------
+    section : Section
+        The finite elements (lining, invert, slab, soil block); the unit load
+        acts at ``load_node`` of this section.
+    mesh : bem25d.Mesh
+        The boundary elements of the ground: its sub-domains, the free
+        surface, and the FE-BE interface (BE elements whose three nodes lie on
+        FE nodes, each along an FE element edge).
+    materials : sequence of railvib.ground.Layer
+        One per BE sub-domain (thickness ignored).
+    load_node : int
+        The FE node of the unit point load (e.g. the tunnel invert).
+    boundary_conditions : bem25d.BoundaryConditions, optional
+        Of the BE nodes off the interface (default: traction-free).
+    interface : sequence of (FE node, BE node), optional
+        The shared nodes; default: every BE node that coincides with an FE
+        node (within 1e-6 of the smallest BE element).
+    origin : (y, z), m
+        The point of the mesh that is the origin of the receiver coordinates
+        (half-space: the surface point above the tunnel axis; full space: the
+        axis).
+    surface_depth : float or None
+        z (mesh frame) of the ground surface, or None for a full space (then
+        every receiver needs its z).
+    edge : {"rayleigh", "none"}
+        Treatment of the truncated ends of the BE mesh (as in bem25d).
+
+    The receivers are FE nodes or points on the BE boundary (between BE nodes
+    by the elements' shape functions).
     """
 
-    def __init__(self, *args, **kwargs) -> None:
-        raise NotImplementedError(
-            "the FE-BE coupling of railvib.ground.febe25d is not built yet: only the finite-element "
-            "section (Section, forced_response, receptance, dispersion_*) can be used; for the ground "
-            "alone use railvib.ground.bem25d")
+    section: Section
+    mesh: object
+    materials: tuple
+    load_node: int
+    boundary_conditions: object = None
+    interface: tuple | None = None
+    origin: tuple = (0.0, 0.0)
+    surface_depth: float | None = 0.0
+    edge: str = "rayleigh"
+
+    def __post_init__(self) -> None:
+        from railvib.ground import bem25d
+        if not isinstance(self.section, Section):
+            v._fail("section", type(self.section).__name__, "must be a febe25d.Section")
+        if not isinstance(self.mesh, bem25d.Mesh):
+            v._fail("mesh", type(self.mesh).__name__, "must be a bem25d.Mesh")
+        mats = tuple(self.materials)
+        if len(mats) != len(self.mesh.domains):
+            v._fail("materials", len(mats), f"need one Layer per BE sub-domain ({len(self.mesh.domains)})")
+        for i, m in enumerate(mats):
+            if not isinstance(m, Layer):
+                v._fail(f"materials[{i}]", m, "must be a railvib.ground.Layer")
+            if m.loss_factor <= 0:
+                v._fail(f"materials[{i}].loss_factor", m.loss_factor, "must be > 0 (the wavenumber integral needs damping)")
+        object.__setattr__(self, "materials", mats)
+        v.one_of("edge", self.edge, ("rayleigh", "none"))
+        nb = self.mesh.nodes.shape[0]
+        bc = self.boundary_conditions if self.boundary_conditions is not None else bem25d.BoundaryConditions.free(nb)
+        if not isinstance(bc, bem25d.BoundaryConditions) or bc.ca.shape[0] != nb:
+            v._fail("boundary_conditions", bc, f"must be a bem25d.BoundaryConditions with {nb} rows")
+        object.__setattr__(self, "boundary_conditions", bc)
+        object.__setattr__(self, "load_node", _node_index("load_node", self.load_node, self.section.nodes.shape[0]))
+        tol = 1e-6 * float(self.mesh.element_lengths.min())
+        pairs = _find_interface(self.section, self.mesh, tol) if self.interface is None else tuple(
+            (_node_index(f"interface[{i}]", a, self.section.nodes.shape[0]), _index_be(f"interface[{i}]", b, nb))
+            for i, (a, b) in enumerate(self.interface))
+        if not pairs:
+            v._fail("interface", "no shared nodes", "the FE section and the BE mesh must share nodes (same coordinates)")
+        object.__setattr__(self, "interface", pairs)
+        be_to_fe = {b: a for a, b in pairs}
+        edges = _fe_edges(self.section)
+        for e, el in enumerate(self.mesh.elements):
+            on = [int(n) in be_to_fe for n in el]
+            if all(on):
+                tri = tuple(be_to_fe[int(n)] for n in el)
+                if tri not in edges:
+                    v._fail(f"mesh.elements[{e}]", el.tolist(),
+                            f"lies on the FE-BE interface but its nodes (FE nodes {list(tri)}) are not an FE "
+                            "element edge (corner, mid-side, corner): the FE and BE edges must match")
+            elif any(on):
+                v._fail(f"mesh.elements[{e}]", el.tolist(),
+                        f"has {sum(on)} of its 3 nodes on the FE-BE interface: a BE element lies wholly on "
+                        "the interface or has no node there")
+        o = tuple(float(c) for c in self.origin)
+        if len(o) != 2 or not all(np.isfinite(o)):
+            v._fail("origin", self.origin, "must be (y, z) in m")
+        object.__setattr__(self, "origin", o)
+        if self.surface_depth is not None:
+            object.__setattr__(self, "surface_depth", v.finite("surface_depth", self.surface_depth))
+
+    # ------------------------------------------------------------ properties
+
+    @property
+    def evaluates_in_parallel(self) -> bool:
+        return True
+
+    @property
+    def full_space(self) -> bool:
+        return self.surface_depth is None
+
+    @property
+    def slowest_shear_speed(self) -> float:
+        """Smallest shear speed of the BE and FE materials, m/s."""
+        fe = [math.sqrt(m.young / (2 * (1 + m.poisson)) / m.density) for m in self.section.materials]
+        return min([m.cs for m in self.materials] + fe)
+
+    @property
+    def slowest_wave_speed(self) -> float:
+        return 0.9 * self.slowest_shear_speed
+
+    def _edge_wavenumbers(self, freq):
+        ends = self.mesh.truncated_ends
+        if self.edge == "none" or not ends:
+            return None
+        m = self.materials[ends[0][0]]
+        c = rayleigh_speed(m.cp, m.cs) * np.sqrt(1.0 + 1j * m.loss_factor)
+        return (2 * np.pi * freq / c).astype(complex)
+
+    # -------------------------------------------------------------- receivers
+
+    def _mesh_points(self, x, y, z):
+        xa, ya = surface_points(x, y)
+        if z is None:
+            if self.full_space:
+                v._fail("z", None, "a full-space model needs the receiver depth z (m, downward from the axis; "
+                        "10 m above the axis is z = -10)")
+            za = np.zeros_like(xa)
+        else:
+            za = v.array("z", z, ndim=None).ravel().astype(float)
+            try:
+                xa, ya, za = np.broadcast_arrays(xa, ya, za)
+            except ValueError:
+                v._fail("z", f"array of shape {za.shape}", f"must broadcast with x, y of shape {xa.shape}")
+        z0 = self.origin[1] if self.full_space else self.surface_depth
+        return xa, ya + self.origin[0], za + z0
+
+    def _outputs(self, ym, zm):
+        """Solver outputs for the cross-section points (mesh frame)."""
+        tol = 1e-6 * max(1.0, float(np.max(np.abs(self.mesh.nodes))))
+        out = []
+        for y, z in zip(ym, zm):
+            d = np.hypot(self.section.nodes[:, 0] - y, self.section.nodes[:, 1] - z)
+            a = int(np.argmin(d))
+            if d[a] <= tol:
+                out.append(("fe", a, 0.0, 0.0))
+                continue
+            hit = _locate_on_boundary(self.mesh, y, z, tol)
+            if hit is not None:
+                out.append(("be", hit[0], hit[1], 0.0))
+                continue
+            if len(self.mesh.domains) != 1 or self.mesh.truncated_ends:
+                v._fail("receiver", (float(y), float(z)),
+                        "must be an FE node or lie on the BE boundary (mesh frame (y, z)); points inside the "
+                        "ground are supported for one closed BE sub-domain (a full space)")
+            out.append(("interior", 0, float(y), float(z)))
+        return out
+
+    # -------------------------------------------------------------- the solve
+
+    def _solve(self, freq, ks_list, outputs, loads):
+        from railvib import _core as core
+        from railvib.ground import bem25d
+        ms = self.mesh
+        doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
+                for m, (idx, fl) in zip(self.materials, ms.domains)]
+        ke = self._edge_wavenumbers(freq)
+        raw, info = core.febe25d_solve(
+            self.section.core, np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
+            np.ascontiguousarray(self.boundary_conditions.ca), np.ascontiguousarray(self.boundary_conditions.cb),
+            list(ms.truncated_ends), list(self.interface), loads, outputs,
+            np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
+        _ = bem25d
+        return [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)], info
+
+    def response_fk(self, f, k, x_unused=None, y=0.0, component: str = "zz", z=None):
+        """Raw U(f, k) (m^2/N) at receivers (y, z) per unit load at the load node; shape (n_f, n_k, n_points)."""
+        comp = v.one_of("component", component, CARTESIAN_COMPONENTS)
+        freq = v.frequencies("f", f)
+        kk = v.array("k", k)
+        _, ym, zm = self._mesh_points(np.zeros(np.size(y)), y, z)
+        outs = self._outputs(ym, zm)
+        raw, _ = self._solve(freq, [np.abs(kk)] * freq.size, outs, [("fe", self.load_node, _AXES[comp[1]])])
+        par = _PARITY[_AXES[comp[0]]] * _PARITY[_AXES[comp[1]]]
+        return np.stack([np.where((kk < 0)[:, None], par, 1.0) * r[:, :, _AXES[comp[0]], 0] for r in raw])
+
+    def transfer_receptance(self, f, x, y, component: str = "zz", z=None, wavenumbers=None,
+                            return_info: bool = False):
+        """Transfer receptance (m/N) from the unit point load at the load node (x = 0).
+
+        Receivers at (x, y, z), z downward: half-space models measure z from
+        the surface (default 0, the surface) and y from the point above the
+        tunnel axis; full-space models measure (y, z) from the axis and need z.
+
+        ``wavenumbers``: optional uniform symmetric grid (rad/m) used for every
+        frequency (as :meth:`bem25d.Model.transfer_receptance`); default: per
+        frequency Gauss-Legendre panels on k >= 0 (:func:`wavenumber_panels`)
+        with the x-parity of the component.  Returns complex (n_f, n_points).
+        """
+        comp = v.one_of("component", component, CARTESIAN_COMPONENTS)
+        freq = v.frequencies("f", f)
+        xa, ym, zm = self._mesh_points(x, y, z)
+        pts = np.unique(np.column_stack([ym, zm]), axis=0)
+        inv = np.array([int(np.flatnonzero((pts[:, 0] == a) & (pts[:, 1] == b))[0]) for a, b in zip(ym, zm)])
+        outs = self._outputs(pts[:, 0], pts[:, 1])
+        ri, li = _AXES[comp[0]], _AXES[comp[1]]
+        par = _PARITY[ri] * _PARITY[li]
+        lp = self.section.nodes[self.load_node]
+        d_min = float(np.min(np.hypot(pts[:, 0] - lp[0], pts[:, 1] - lp[1])))
+        cs = self.slowest_shear_speed
+        out = np.empty((freq.size, xa.size), dtype=complex)
+        if wavenumbers is None:
+            grids = [wavenumber_panels(fr, cs, x_max=float(np.max(np.abs(xa))), d_min=d_min) for fr in freq]
+            raw, info = self._solve(freq, [g[0] for g in grids], outs, [("fe", self.load_node, li)])
+            for i, ((kq, wq), r) in enumerate(zip(grids, raw)):
+                u = r[:, inv, ri, 0]                                    # (n_k, n_points)
+                kern = np.cos(np.outer(kq, xa)) if par > 0 else -1j * np.sin(np.outer(kq, xa))
+                out[i] = np.sum(wq[:, None] * kern * u, axis=0) / np.pi
+        else:
+            kk = v.array("wavenumbers", wavenumbers)
+            dk = np.diff(kk)
+            if kk.size < 2 or np.any(np.abs(dk - dk[0]) > 1e-9 * abs(dk[0])) or dk[0] <= 0:
+                v._fail("wavenumbers", v._short(kk), "must be a uniform increasing grid")
+            ka = np.unique(np.abs(kk))
+            raw, info = self._solve(freq, [ka] * freq.size, outs, [("fe", self.load_node, li)])
+            j = np.searchsorted(ka, np.abs(kk))
+            for i, r in enumerate(raw):
+                u = r[j][:, inv, ri, 0]
+                u = np.where((kk < 0)[:, None], par * u, u)
+                ph = np.exp(-1j * np.outer(xa, kk))
+                out[i] = dk[0] / (2 * np.pi) * np.einsum("pk,kp->p", ph, u)
+        if return_info:
+            return out, info
+        return out
+
+
+def _index_be(name, value, n):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= int(value) < n:
+        v._fail(name, value, f"BE node index must be in [0, {n - 1}]")
+    return int(value)
+
+
+def wavenumber_panels(f: float, slowest_speed: float, x_max: float = 0.0, d_min: float = 0.0,
+                      k_max: float | None = None, nodes: int = 4, fine_panels: int = 20):
+    """Gauss-Legendre nodes and weights (rad/m) on [0, k_max] for the inverse transform.
+
+    ``fine_panels`` equal panels on [0, 1.5 k_s] (k_s = omega / slowest_speed:
+    the waves of the ground and the structure's slow waves lie there), then
+    panels growing by 1.3 (at most 0.8 of a period of cos(k x_max) and 0.5
+    rad/m wide) up to ``k_max = 1.5 k_s + min(20, 40 / d_min)`` (d_min the
+    cross-section distance from the load to the nearest receiver: beyond
+    k_s the integrand decays as exp(-k d)), with a raised-cosine taper over
+    the last 40 % beyond 1.5 k_s (receivers on the loaded structure decay
+    only algebraically).  ``u(x) = (1/pi) sum w U(k) cos(k x)`` for a
+    component even in k (``-1j/pi ... sin`` for odd ones).
+    """
+    ks = 2 * np.pi * v.positive("f", f) / v.positive("slowest_speed", slowest_speed)
+    k1 = 1.5 * ks
+    if k_max is None:
+        k_max = k1 + min(20.0, 40.0 / max(d_min, 1e-9))
+    xg, wg = np.polynomial.legendre.leggauss(nodes)
+    edges = [np.linspace(0.0, k1, fine_panels + 1)]
+    h_cap = min(0.5, 0.8 * 2 * np.pi / max(abs(x_max), 1e-9))
+    kc, h = k1, ks / 4
+    while kc < k_max - 1e-12:
+        h = min(h * 1.3, h_cap)
+        kc = min(kc + h, k_max)
+        edges.append([kc])
+    e = np.concatenate(edges)
+    lo, hi = e[:-1, None], e[1:, None]
+    kk = (0.5 * (hi - lo) * xg + 0.5 * (hi + lo)).ravel()
+    ww = (0.5 * (hi - lo) * wg).ravel()
+    kt = k1 + 0.6 * (k_max - k1)
+    taper = np.where(kk <= kt, 1.0, 0.5 * (1 + np.cos(np.pi * np.clip((kk - kt) / max(k_max - kt, 1e-12), 0, 1))))
+    return kk, ww * taper
+
+
+# --------------------------------------------------------------------------
+# generators of FE-BE models
+# --------------------------------------------------------------------------
+
+
+def _ring_section(radii, n_around: int, material_of_layer, z_axis: float):
+    """Quad8 mesh of an annulus: corner rings at radii[0::2], mid rings at
+    radii[1::2]; 2 n_around node angles theta = pi i / n_around from the
+    lowest point (y = -r sin theta, z = z_axis + r cos theta).
+
+    Returns (nodes, elements, ring_index) with ring_index[(j, i)] the node of
+    radius j, angle i (mid rings only at even i)."""
+    na = 2 * n_around
+    idx = {}
+    nodes = []
+    for j, r in enumerate(radii):
+        for i in range(na):
+            if j % 2 == 1 and i % 2 == 1:
+                continue
+            th = np.pi * i / n_around
+            idx[(j, i)] = len(nodes)
+            nodes.append((-r * np.sin(th), z_axis + r * np.cos(th)))
+    nodes = np.array(nodes)
+    elements = []
+    for j in range(0, len(radii) - 2, 2):
+        for i in range(0, na, 2):
+            i2 = (i + 2) % na
+            a, b, c, d = idx[(j, i)], idx[(j, i2)], idx[(j + 2, i2)], idx[(j + 2, i)]
+            ab, bc, cd, da = idx[(j, i + 1)], idx[(j + 1, i2)], idx[(j + 2, i + 1)], idx[(j + 1, i)]
+            y0, z0 = nodes[a]
+            y1, z1 = nodes[b]
+            y2, z2 = nodes[c]
+            if (y1 - y0) * (z2 - z0) - (z1 - z0) * (y2 - y0) > 0:
+                elements.append(Element((a, b, c, d, ab, bc, cd, da), material_of_layer(j // 2)))
+            else:
+                elements.append(Element((a, d, c, b, da, cd, bc, ab), material_of_layer(j // 2)))
+    return nodes, elements, idx
+
+
+def _circle_be(points: np.ndarray, centre, outward_of_soil_towards_centre: bool = True):
+    """BE elements (end, mid, end) of a closed ring of nodes (in order) and
+    their flip flags so that the normal points towards the centre (out of the
+    soil outside the circle)."""
+    n = points.shape[0]
+    el = np.array([[2 * e, 2 * e + 1, (2 * e + 2) % n] for e in range(n // 2)], dtype=np.int64)
+    flips = []
+    for e in el:
+        x0, x2 = points[e[0]], points[e[2]]
+        tau = x2 - x0
+        normal = np.array([tau[1], -tau[0]])
+        towards = np.asarray(centre) - points[e[1]]
+        flips.append(bool(normal @ towards < 0) == outward_of_soil_towards_centre)
+    return el, np.array(flips)
+
+
+def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, soil, n_around: int = 32,
+                 n_through: int = 1, depth: float | None = None, surface_element_length: float | None = None,
+                 surface_width: float = 60.0, edge: str = "rayleigh", ring_materials=None) -> Model:
+    """A circular lined tunnel in a full space (``depth=None``) or a half-space.
+
+    Parameters
+    ----------
+    inner_radius, thickness : float
+        Lining radii a and b - a, m.
+    lining : SolidMaterial
+        The lining (``ring_materials`` overrides it per element ring, from the
+        inside out, e.g. a ring of soil around the lining).
+    soil : railvib.ground.Layer
+        The ground outside the lining (BE).
+    n_around : int
+        Quadratic elements around the circumference (>= 8; the BE mesh of the
+        lining's outer surface uses the same nodes).
+    n_through : int
+        Elements through the lining thickness.
+    depth : float or None
+        Depth of the tunnel axis below the surface, m (half-space); None: full space.
+    surface_element_length, surface_width : float
+        The BE mesh of the free surface (half-space only): element length
+        (default the lining's outer circumference / n_around... capped by the
+        soil's shear wavelength rule at 150 Hz is the caller's business) and
+        meshed width, m, with truncated ends.
+    ring_materials : sequence of SolidMaterial, optional
+        One per element ring (n_through of them).
+
+    The load node is the invert (the lowest point of the inner surface);
+    receivers: full space (y, z) from the axis, half-space (y, z) from the
+    surface point above the axis.
+    """
+    from railvib.ground import bem25d
+    a = v.positive("inner_radius", inner_radius)
+    h = v.positive("thickness", thickness)
+    n_around = v.positive_int("n_around", n_around)
+    if n_around < 8:
+        v._fail("n_around", n_around, "must be >= 8 (the BE boundary must be smooth at its nodes)")
+    n_through = v.positive_int("n_through", n_through)
+    if not isinstance(soil, Layer):
+        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    mats = (lining,) * n_through if ring_materials is None else tuple(ring_materials)
+    if len(mats) != n_through or not all(isinstance(m, SolidMaterial) for m in mats):
+        v._fail("ring_materials", ring_materials, f"must be {n_through} SolidMaterial (one per element ring)")
+    uniq = []
+    for m in mats:
+        if m not in uniq:
+            uniq.append(m)
+    z_axis = 0.0 if depth is None else v.positive("depth", depth)
+    b = a + h
+    if depth is not None and z_axis <= b:
+        v._fail("depth", depth, f"must exceed the outer radius {b:g} m")
+    radii = np.linspace(a, b, 2 * n_through + 1)
+    nodes, elements, idx = _ring_section(radii, n_around, lambda j: uniq.index(mats[j]), z_axis)
+    section = Section(nodes=nodes, elements=tuple(elements), materials=tuple(uniq))
+    jo = 2 * n_through
+    outer = np.array([idx[(jo, i)] for i in range(2 * n_around)])
+    be_nodes = nodes[outer]
+    el, fl = _circle_be(be_nodes, (0.0, z_axis))
+    soil_layer = Layer(None, soil.cp, soil.cs, soil.rho, soil.loss_factor)
+    if depth is None:
+        mesh = bem25d.Mesh(be_nodes, el, ((np.arange(el.shape[0]), fl),))
+        return Model(section, mesh, (soil_layer,), load_node=idx[(0, 0)], origin=(0.0, 0.0),
+                     surface_depth=None, edge="none")
+    le = (2 * np.pi * b / n_around) if surface_element_length is None else v.positive(
+        "surface_element_length", surface_element_length)
+    sn, se = bem25d.flat_surface_mesh(le, v.positive("surface_width", surface_width))
+    off = be_nodes.shape[0]
+    all_nodes = np.vstack([be_nodes, sn])
+    all_el = np.vstack([el, se + off])
+    dom = (np.arange(all_el.shape[0]), np.concatenate([fl, np.zeros(se.shape[0], bool)]))
+    mesh = bem25d.Mesh(all_nodes, all_el, (dom,), ((0, off), (0, off + sn.shape[0] - 1)))
+    return Model(section, mesh, (soil_layer,), load_node=idx[(0, 0)], origin=(0.0, 0.0), surface_depth=0.0,
+                 edge=edge)
