@@ -134,6 +134,11 @@ pub struct Coupled<'a> {
     /// BE loads: (load, sub-domain, local node, component, 1 / w)
     be_loads: Vec<(usize, usize, usize, usize, f64)>,
     outputs: Vec<Output>,
+    /// the unknown tractions are solved for as `t / traction_scale` and the
+    /// FE equations divided by it (a shear modulus of the ground, Pa), so
+    /// that the dense system's columns and rows are of one order (the
+    /// stiffness is ~mu where the influence coefficients G are ~1 / mu)
+    traction_scale: f64,
 }
 
 impl<'a> Coupled<'a> {
@@ -239,6 +244,7 @@ impl<'a> Coupled<'a> {
             return Err(RailvibError::System(format!("FE-BE layout: {rows} equations for {n} unknowns")));
         }
         let cond = Condensation::new(fe, interface)?;
+        let traction_scale = pr.domains.iter().map(|d| d.material.rho * d.material.cs * d.material.cs).fold(0.0, f64::max);
         // loads
         let mut be_loads = Vec::new();
         for (l, &ld) in loads.iter().enumerate() {
@@ -308,6 +314,7 @@ impl<'a> Coupled<'a> {
             loads: loads.to_vec(),
             be_loads,
             outputs: outputs.to_vec(),
+            traction_scale,
         })
     }
 
@@ -360,7 +367,7 @@ impl<'a> Coupled<'a> {
                         for l in 0..nl {
                             let uc = self.u_col[node][c].map_or(ZERO, |col| x[(col, l)]);
                             let mut t = match self.traction[domain][kk][c] {
-                                Traction::Unknown(col, s) => x[(col, l)] * s,
+                                Traction::Unknown(col, s) => x[(col, l)] * (s * self.traction_scale),
                                 Traction::Bc(ca, cb) => -(ca * uc) / cb,
                             };
                             for &(bl, bd, bk, bc, tval) in &self.be_loads {
@@ -445,8 +452,9 @@ impl<'a> Coupled<'a> {
                     let ucol = self.u_col[node][c];
                     match self.traction[d][kk][c] {
                         Traction::Unknown(tc, s) => {
+                            let f = s * self.traction_scale;
                             for r in 0..3 * nodes.len() {
-                                a[(r0 + r, tc)] -= b.g[(r, col)] * s;
+                                a[(r0 + r, tc)] -= b.g[(r, col)] * f;
                             }
                         }
                         Traction::Bc(ca, cb) => {
@@ -473,17 +481,18 @@ impl<'a> Coupled<'a> {
                 }
             }
         }
-        // FE rows: S_c u_I + sum_d T^(d) t^(d) = F_c
+        // FE rows: S_c u_I + sum_d T^(d) t^(d) = F_c, divided by the traction scale
         let n_i = self.cond.n_i;
+        let inv = 1.0 / self.traction_scale;
         for p in 0..n_i {
             let row = self.fe_row0 + p;
             for q in 0..n_i {
                 if let Some(uc) = self.interface_u(q) {
-                    a[(row, uc)] += s_c[(p, q)];
+                    a[(row, uc)] += s_c[(p, q)] * inv;
                 }
             }
             for l in 0..nl {
-                rhs[(row, l)] += f_c[(p, l)];
+                rhs[(row, l)] += f_c[(p, l)] * inv;
             }
         }
         let pos: std::collections::HashMap<usize, usize> = self.interface.iter().enumerate().map(|(p, &(_, nb))| (nb, p)).collect();
