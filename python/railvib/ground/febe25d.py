@@ -572,6 +572,20 @@ def _shape1d(xi: float) -> np.ndarray:
     return np.array([0.5 * xi * (xi - 1.0), 1.0 - xi * xi, 0.5 * xi * (xi + 1.0)])
 
 
+def _winding_number(mesh, y: float, z: float) -> float:
+    """How many times the BE boundary (the polyline through each element's end,
+    mid and end nodes) winds round the point (y, z): +-1 inside a closed
+    boundary, 0 outside; element order and direction do not matter beyond the sign."""
+    nodes = mesh.nodes
+    total = 0.0
+    for el in mesh.elements:
+        for a, b in ((el[0], el[1]), (el[1], el[2])):
+            ya, za = nodes[a, 0] - y, nodes[a, 1] - z
+            yb, zb = nodes[b, 0] - y, nodes[b, 1] - z
+            total += math.atan2(ya * zb - za * yb, ya * yb + za * zb)
+    return total / (2.0 * math.pi)
+
+
 def _locate_on_boundary(mesh, y: float, z: float, tol: float):
     """(element, xi) of the point (y, z) on a quadratic BE element, or None."""
     el = mesh.elements
@@ -787,6 +801,10 @@ class Model(GroundModel):
                 v._fail("receiver", (float(y), float(z)),
                         "must be an FE node or lie on the BE boundary (mesh frame (y, z)); points inside the "
                         "ground are supported for one closed BE sub-domain (a full space)")
+            if abs(_winding_number(self.mesh, y, z)) > 0.5:
+                v._fail("receiver", (float(y), float(z)),
+                        "lies inside the closed BE boundary, in the structure (mesh frame (y, z)): a receiver "
+                        "there must be an FE node (points between FE nodes are not supported yet)")
             out.append(("interior", 0, float(y), float(z)))
         return out
 
