@@ -66,6 +66,8 @@ use rayon::prelude::*;
 use std::collections::HashMap;
 use std::time::Instant;
 
+mod setup;
+
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// |y| below which a node lies on the mirror axis y = 0, m
 const AXIS_TOL: f64 = 1e-9;
@@ -356,356 +358,29 @@ fn find_mirror(p: &Problem, node_domains: &[Vec<usize>], tol: f64) -> Option<Vec
 }
 
 impl Model {
+    /// Checks the problem and resolves everything the per-(omega, k_x)
+    /// assembly needs (the steps are in [`setup`]).
     pub fn new(problem: Problem) -> Result<Model> {
-        let nn = problem.nodes.len();
-        let ne = problem.elements.len();
-        if nn == 0 || ne == 0 {
-            return Err(RailvibError::invalid("mesh", format!("{nn} nodes, {ne} elements"), "needs at least one element"));
-        }
-        for (i, p) in problem.nodes.iter().enumerate() {
-            if !(p[0].is_finite() && p[1].is_finite()) {
-                return Err(RailvibError::invalid(&format!("nodes[{i}]"), format!("{p:?}"), "must be finite"));
-            }
-        }
-        if problem.bc.len() != nn {
-            return Err(RailvibError::invalid("boundary_conditions", problem.bc.len(), &format!("need one per node ({nn})")));
-        }
-        let mut lmin = f64::INFINITY;
-        for (e, el) in problem.elements.iter().enumerate() {
-            for &n in el {
-                if n >= nn {
-                    return Err(RailvibError::invalid(&format!("elements[{e}]"), format!("{el:?}"), &format!("node indices must be < {nn}")));
-                }
-            }
-            if el[0] == el[1] || el[1] == el[2] || el[0] == el[2] {
-                return Err(RailvibError::invalid(&format!("elements[{e}]"), format!("{el:?}"), "the three nodes must differ"));
-            }
-            let x = [problem.nodes[el[0]], problem.nodes[el[1]], problem.nodes[el[2]]];
-            let len = ((x[2][0] - x[0][0]).powi(2) + (x[2][1] - x[0][1]).powi(2)).sqrt();
-            let h1 = ((x[1][0] - x[0][0]).powi(2) + (x[1][1] - x[0][1]).powi(2)).sqrt();
-            let h2 = ((x[2][0] - x[1][0]).powi(2) + (x[2][1] - x[1][1]).powi(2)).sqrt();
-            if !(len > 0.0) || !(h1 > 0.0) || !(h2 > 0.0) {
-                return Err(RailvibError::invalid(&format!("elements[{e}]"), format!("{el:?}"), "zero-length element (coincident nodes)"));
-            }
-            if (h1 - h2).abs() > 0.1 * len {
-                return Err(RailvibError::invalid(&format!("elements[{e}]"), format!("{el:?}"), "the mid node must lie near the middle of the element"));
-            }
-            lmin = lmin.min(len);
-        }
-        let tol = 1e-9 * lmin;
-        if problem.domains.is_empty() {
-            return Err(RailvibError::invalid("domains", 0, "need at least one sub-domain"));
-        }
-        let mut node_domains: Vec<Vec<usize>> = vec![Vec::new(); nn];
-        let mut domain_nodes = Vec::new();
-        // node -> list of (element, local index) per domain
-        let mut adj: Vec<HashMap<usize, Vec<(usize, usize, bool)>>> = Vec::new();
-        for (d, dom) in problem.domains.iter().enumerate() {
-            let m = dom.material;
-            if !(m.cp.is_finite() && m.cs > 0.0 && m.rho > 0.0 && m.cp > 2.0 / 3f64.sqrt() * m.cs && m.loss_factor >= 0.0) {
-                return Err(RailvibError::invalid(&format!("domains[{d}].material"), format!("{m:?}"), "cs > 0, cp > 2/sqrt(3) cs, rho > 0, loss_factor >= 0"));
-            }
-            let mut a: HashMap<usize, Vec<(usize, usize, bool)>> = HashMap::new();
-            for &(e, flip) in &dom.elements {
-                if e >= ne {
-                    return Err(RailvibError::invalid(&format!("domains[{d}].elements"), e, &format!("must be < {ne}")));
-                }
-                for (k, &n) in problem.elements[e].iter().enumerate() {
-                    a.entry(n).or_default().push((e, k, flip));
-                }
-            }
-            let mut nodes: Vec<usize> = a.keys().copied().collect();
-            nodes.sort();
-            for &n in &nodes {
-                node_domains[n].push(d);
-            }
-            domain_nodes.push(nodes);
-            adj.push(a);
-        }
-        // truncated ends: each an open end of its sub-domain's boundary
-        for (t, &(d, n)) in problem.truncated_ends.iter().enumerate() {
-            let entry = format!("truncated_ends[{t}]");
-            let value = format!("(domain {d}, node {n})");
-            if d >= problem.domains.len() {
-                return Err(RailvibError::invalid(&entry, value, &format!("domain must be in [0, {}]", problem.domains.len() - 1)));
-            }
-            if n >= nn {
-                return Err(RailvibError::invalid(&entry, value, &format!("node must be in [0, {}]", nn - 1)));
-            }
-            let open_end = adj[d].get(&n).is_some_and(|list| list.len() == 1 && list[0].1 != 1);
-            if !open_end {
-                let mut ends: Vec<usize> = (adj[d].iter())
-                    .filter(|(_, list)| list.len() == 1 && list[0].1 != 1)
-                    .map(|(&node, _)| node)
-                    .collect();
-                ends.sort_unstable();
-                return Err(RailvibError::invalid(
-                    &entry,
-                    value,
-                    &format!("node {n} is not an open end of the boundary of sub-domain {d} (its open ends are nodes {ends:?})"),
-                ));
-            }
-        }
-        for (n, ds) in node_domains.iter().enumerate() {
-            if ds.is_empty() {
-                return Err(RailvibError::invalid(&format!("nodes[{n}]"), format!("{:?}", problem.nodes[n]), "belongs to no sub-domain"));
-            }
-            if ds.len() > 2 {
-                return Err(RailvibError::invalid(&format!("nodes[{n}]"), format!("{:?}", problem.nodes[n]), "shared by more than two sub-domains (not supported)"));
-            }
-        }
-        // smoothness and closedness per domain node
-        let mut edges = Vec::new();
-        for (d, a) in adj.iter().enumerate() {
-            for (&n, list) in a.iter() {
-                match list.len() {
-                    1 => {
-                        let (e, k, flip) = list[0];
-                        if k == 1 {
-                            continue;
-                        }
-                        if !problem.truncated_ends.contains(&(d, n)) {
-                            return Err(RailvibError::invalid(
-                                &format!("domains[{d}] boundary"),
-                                format!("open end at node {n} {:?}", problem.nodes[n]),
-                                "the boundary must be closed, or the end declared a truncation (truncated_ends)",
-                            ));
-                        }
-                        let el = problem.elements[e];
-                        let x = [problem.nodes[el[0]], problem.nodes[el[1]], problem.nodes[el[2]]];
-                        let xi = if k == 0 { -1.0 } else { 1.0 };
-                        let (_, _, tau, nrm) = geom(&x, xi);
-                        let s = if flip { -1.0 } else { 1.0 };
-                        let dir = if k == 0 { [-tau[0], -tau[1]] } else { tau };
-                        let len = ((x[2][0] - x[0][0]).powi(2) + (x[2][1] - x[0][1]).powi(2)).sqrt();
-                        edges.push(Edge { domain: d, node: n, dir, normal: [s * nrm[0], s * nrm[1]], typical_length: len, groups: Vec::new(), local: 0, mirror: None });
-                    }
-                    2 => {
-                        let mut tangents = Vec::new();
-                        for &(e, k, flip) in list {
-                            let el = problem.elements[e];
-                            let x = [problem.nodes[el[0]], problem.nodes[el[1]], problem.nodes[el[2]]];
-                            let xi = [-1.0, 0.0, 1.0][k];
-                            let (_, _, tau, nrm) = geom(&x, xi);
-                            let s = if flip { -1.0 } else { 1.0 };
-                            tangents.push((tau, [s * nrm[0], s * nrm[1]], k));
-                        }
-                        let (t0, n0, k0) = tangents[0];
-                        let (t1, n1, k1) = tangents[1];
-                        let consistent = (k0 == 2 && k1 == 0) || (k0 == 0 && k1 == 2);
-                        let dot = n0[0] * n1[0] + n0[1] * n1[1];
-                        let _ = (t0, t1);
-                        if !consistent || dot < 1.0 - 1e-6 {
-                            return Err(RailvibError::invalid(
-                                &format!("domains[{d}] boundary"),
-                                format!("node {n} {:?}", problem.nodes[n]),
-                                "must be smooth with consistent orientation at shared nodes (corners are not supported: the free term is c = I/2)",
-                            ));
-                        }
-                    }
-                    _ => {
-                        return Err(RailvibError::invalid(&format!("domains[{d}] boundary"), format!("node {n}"), "a node may join at most two elements of a sub-domain"));
-                    }
-                }
-            }
-        }
-        // unknowns
-        let mut n_dof = 0usize;
-        let mut ukind = vec![[UKind::Zero; 3]; nn];
-        let mut tkind: Vec<HashMap<usize, [TKind; 3]>> = vec![HashMap::new(); problem.domains.len()];
-        for n in 0..nn {
-            let ds = &node_domains[n];
-            if ds.len() == 2 {
-                let mut tk = [TKind::Dof(0); 3];
-                for c in 0..3 {
-                    ukind[n][c] = UKind::Dof(n_dof);
-                    n_dof += 1;
-                }
-                for c in 0..3 {
-                    tk[c] = TKind::Shared(n_dof, 1.0);
-                    n_dof += 1;
-                }
-                tkind[ds[0]].insert(n, tk);
-                let tk2 = tk.map(|t| if let TKind::Shared(i, _) = t { TKind::Shared(i, -1.0) } else { t });
-                tkind[ds[1]].insert(n, tk2);
-            } else {
-                let mut tk = [TKind::Dof(0); 3];
-                for c in 0..3 {
-                    let bc = problem.bc[n][c];
-                    if !(bc.ca.re.is_finite() && bc.ca.im.is_finite() && bc.cb.re.is_finite() && bc.cb.im.is_finite()) {
-                        return Err(RailvibError::invalid(&format!("bc[{n}][{c}]"), format!("{bc:?}"), "must be finite"));
-                    }
-                    if bc.cb != ZERO {
-                        ukind[n][c] = UKind::Dof(n_dof);
-                        n_dof += 1;
-                        tk[c] = TKind::Bc(bc.ca, bc.cb);
-                    } else if bc.ca != ZERO {
-                        tk[c] = TKind::Dof(n_dof);
-                        n_dof += 1;
-                    } else {
-                        return Err(RailvibError::invalid(&format!("bc[{n}][{c}]"), "ca = cb = 0", "ca and cb must not both be zero"));
-                    }
-                }
-                tkind[ds[0]].insert(n, tk);
-            }
-        }
-        let mut row_of = Vec::new();
-        let mut n_rows = 0;
-        for nodes in &domain_nodes {
-            let mut m = HashMap::new();
-            for &n in nodes {
-                m.insert(n, n_rows);
-                n_rows += 3;
-            }
-            row_of.push(m);
-        }
-        if n_rows != n_dof {
-            return Err(RailvibError::invalid("mesh", format!("{n_rows} equations, {n_dof} unknowns"), "inconsistent sub-domain / boundary-condition layout"));
-        }
-        // loads
-        let mut load_weight = Vec::new();
-        for (l, &(n, c)) in problem.loads.iter().enumerate() {
-            if n >= nn || c > 2 {
-                return Err(RailvibError::invalid(&format!("loads[{l}]"), format!("({n}, {c})"), "node must exist and component be 0, 1 or 2"));
-            }
-            if node_domains[n].len() != 1 {
-                return Err(RailvibError::invalid(&format!("loads[{l}]"), n, "point loads must be at a node of one sub-domain (not an interface)"));
-            }
-            let bc = problem.bc[n][c];
-            if bc.cb == ZERO || bc.ca != ZERO {
-                return Err(RailvibError::invalid(&format!("loads[{l}]"), n, "the loaded node component must have a traction boundary condition (ca = 0)"));
-            }
-            let d = node_domains[n][0];
-            let (gx, gw) = gauss_legendre(8);
-            let mut w = 0.0;
-            for &(e, k, _) in &adj[d][&n] {
-                let el = problem.elements[e];
-                let x = [problem.nodes[el[0]], problem.nodes[el[1]], problem.nodes[el[2]]];
-                for q in 0..8 {
-                    let (_, j, _, _) = geom(&x, gx[q]);
-                    w += gw[q] * shape(gx[q])[k] * j;
-                }
-            }
-            load_weight.push(w / bc.cb.re.max(1e-300));
-            if bc.cb.im != 0.0 {
-                return Err(RailvibError::invalid(&format!("loads[{l}]"), n, "loaded nodes need a real cb"));
-            }
-        }
-        for (o, &(e, xi)) in problem.outputs.iter().enumerate() {
-            if e >= ne || !(-1.0..=1.0).contains(&xi) {
-                return Err(RailvibError::invalid(&format!("outputs[{o}]"), format!("({e}, {xi})"), "element must exist and xi be in [-1, 1]"));
-            }
-        }
+        let tol = setup::check_mesh(&problem)?;
+        let (node_domains, domain_nodes, incidence) = setup::sub_domains(&problem)?;
+        setup::check_truncated_ends(&problem, &incidence)?;
+        setup::check_node_sharing(&problem, &node_domains)?;
+        let mut edges = setup::truncation_edges(&problem, &incidence)?;
+        let (n_dof, ukind, tkind) = setup::number_unknowns(&problem, &node_domains)?;
+        let row_of = setup::number_equations(&domain_nodes, n_dof)?;
+        let load_weight = setup::load_weights(&problem, &node_domains, &incidence)?;
+        setup::check_outputs(&problem)?;
         // The mirror symmetry y -> -y (when the whole problem has it) halves
         // the solve; its reduced system uses only the rows of the nodes at
         // y >= 0, so only those are assembled.
         let mirror = find_mirror(&problem, &node_domains, tol);
         if let Some(m) = &mirror {
-            let keys: Vec<(usize, usize)> = edges.iter().map(|e| (e.domain, e.node)).collect();
-            for edge in edges.iter_mut() {
-                edge.mirror = keys.iter().position(|&k| k == (edge.domain, m[edge.node]));
-            }
+            setup::pair_mirror_edges(&mut edges, m);
         }
         let row_half: Vec<bool> = problem.nodes.iter().map(|x| mirror.is_none() || x[0] >= -AXIS_TOL).collect();
-        // Unique integrals: the integrals of an element for a collocation node
-        // depend only on their relative position (and the normal's flip), so
-        // any translation-invariant part of the mesh -- e.g. a uniform
-        // straight line, whose influence matrices are block-Toeplitz -- needs
-        // one integral per distinct offset instead of one per (node, element).
-        // Keys: the element's node coordinates relative to the collocation
-        // point, quantised at `tol`.  The rows of `row_half` are visited first,
-        // so that their integrals are the leading `reps_half` ones.
-        let mut uid = Vec::new();
-        let mut reps = Vec::new();
-        let mut reps_half = Vec::new();
-        for (d, dom) in problem.domains.iter().enumerate() {
-            let ne_d = dom.elements.len();
-            let mut map: HashMap<(bool, [i64; 6]), u32> = HashMap::new();
-            let mut rep = Vec::new();
-            let mut ids = vec![0u32; domain_nodes[d].len() * ne_d];
-            let mut n_half = 0;
-            for half in [true, false] {
-                for (ii, &i) in domain_nodes[d].iter().enumerate() {
-                    if row_half[i] != half {
-                        continue;
-                    }
-                    let p = problem.nodes[i];
-                    for (ep, &(e, flip)) in dom.elements.iter().enumerate() {
-                        let el = problem.elements[e];
-                        let mut key = [0i64; 6];
-                        for k in 0..3 {
-                            key[2 * k] = quant(problem.nodes[el[k]][0] - p[0], tol);
-                            key[2 * k + 1] = quant(problem.nodes[el[k]][1] - p[1], tol);
-                        }
-                        let next = rep.len() as u32;
-                        ids[ii * ne_d + ep] = *map.entry((flip, key)).or_insert_with(|| {
-                            rep.push((i, e, flip));
-                            next
-                        });
-                    }
-                }
-                if half {
-                    n_half = rep.len();
-                }
-            }
-            uid.push(ids);
-            reps.push(rep);
-            reps_half.push(n_half);
-        }
-        // fill plans
-        let mut fill = Vec::new();
-        for (d, nodes) in domain_nodes.iter().enumerate() {
-            let local: HashMap<usize, usize> = nodes.iter().enumerate().map(|(ii, &n)| (n, ii)).collect();
-            let targets = nodes
-                .iter()
-                .map(|&n| {
-                    let tk = tkind[d][&n];
-                    let t = std::array::from_fn(|c| match tk[c] {
-                        TKind::Shared(col, s) => TTarget::Unknown(col, s),
-                        TKind::Dof(col) => TTarget::Unknown(col, 1.0),
-                        TKind::Bc(ca, cb) => {
-                            let u = match ukind[n][c] {
-                                UKind::Dof(col) if ca != ZERO => Some((col, ca, cb)),
-                                _ => None,
-                            };
-                            let loads = (problem.loads.iter().enumerate())
-                                .filter(|&(_, &ld)| ld == (n, c))
-                                .map(|(l, _)| (l, 1.0 / load_weight[l]))
-                                .collect();
-                            TTarget::Bc { u, loads }
-                        }
-                    });
-                    let u = ukind[n].map(|k| if let UKind::Dof(col) = k { Some(col) } else { None });
-                    NodeTargets { u, t }
-                })
-                .collect();
-            let elem_nodes = problem.domains[d].elements.iter().map(|&(e, _)| problem.elements[e].map(|n| local[&n])).collect();
-            fill.push(DomainFill { row0: nodes.iter().map(|n| row_of[d][n]).collect(), targets, elem_nodes });
-        }
-        // edge groups
-        for edge in edges.iter_mut() {
-            let xe = problem.nodes[edge.node];
-            let mut groups: Vec<EdgeGroup> = Vec::new();
-            for &i in &domain_nodes[edge.domain] {
-                let p = problem.nodes[i];
-                let r0 = [xe[0] - p[0], xe[1] - p[1]];
-                let dd = r0[0] * edge.dir[0] + r0[1] * edge.dir[1];
-                let hp = [r0[0] - dd * edge.dir[0], r0[1] - dd * edge.dir[1]];
-                let singular = hp[0].abs() < tol && hp[1].abs() < tol;
-                if singular && dd < -tol {
-                    return Err(RailvibError::invalid("truncated_ends", edge.node, "the continuation of a truncated end runs back over its own boundary"));
-                }
-                match groups.iter_mut().find(|g| (g.hp[0] - hp[0]).abs() < 1e3 * tol && (g.hp[1] - hp[1]).abs() < 1e3 * tol) {
-                    Some(g) => g.nodes.push((i, dd)),
-                    None => groups.push(EdgeGroup { hp: if singular { [0.0, 0.0] } else { hp }, nodes: vec![(i, dd)], singular }),
-                }
-            }
-            for g in groups.iter_mut() {
-                g.nodes.sort_by(|a, b| a.1.partial_cmp(&b.1).unwrap_or(std::cmp::Ordering::Equal));
-            }
-            edge.groups = groups;
-            edge.local = domain_nodes[edge.domain].partition_point(|&n| n < edge.node);
-        }
+        let unique = setup::unique_integrals(&problem, &domain_nodes, &row_half, tol);
+        let fill = setup::fill_plans(&problem, &domain_nodes, &ukind, &tkind, &row_of, &load_weight);
+        setup::edge_groups(&problem, &domain_nodes, &mut edges, tol)?;
         let n_loads = problem.loads.len();
         let mut model = Model {
             problem,
@@ -715,9 +390,9 @@ impl Model {
             tkind,
             n_dof,
             row_of,
-            uid,
-            reps,
-            reps_half,
+            uid: unique.uid,
+            reps: unique.reps,
+            reps_half: unique.reps_half,
             fill,
             row_half,
             edges,
