@@ -19,7 +19,7 @@ import os
 #: 1 km and 10.0 kB on a 3 km track (the inverse block included), with headroom.
 FE_BYTES_PER_DOF = 10240
 #: Columns of the inverse effective track matrix the Rust core solves at a
-#: time (rust/src/timedomain.rs INVERSE_BLOCK): an n_dofs x 256 dense block.
+#: time (rust/src/timedomain/setup.rs INVERSE_BLOCK): an n_dofs x 256 dense block.
 INVERSE_BLOCK = 256
 #: Share of the available memory a computation may plan to use.
 USABLE_FRACTION = 0.8

@@ -10,11 +10,11 @@
 
 pub mod error;
 pub mod fe;
+pub mod linalg;
 pub mod memory;
 pub mod parallel;
 pub mod timedomain;
 pub mod track_fe;
-pub mod twisted;
 pub mod vehicle;
 #[cfg(feature = "bem")] pub mod bem;
 pub mod fe25d;

@@ -363,11 +363,12 @@ impl FeTrack {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::fe::DampingModel;
 
-    fn params() -> TrackParams {
+    /// The thesis track (rigid pads, no damping), 48 sleepers.
+    pub(crate) fn params() -> TrackParams {
         TrackParams {
             rail_bending_stiffness: 2.06e11 * 1.602e-5,
             rail_mass_per_length: 7800.0 * 5490e-6,

@@ -25,8 +25,9 @@
 //!
 //! With `FMA = true` the sweeps use fused multiply-adds (`f64::mul_add`); the
 //! caller compiles that variant only for CPUs that have them (see
-//! `Simulation::advance`).
+//! `crate::timedomain::Simulation::advance`).
 
+use super::banded::band_cholesky;
 use crate::error::{RailvibError, Result};
 
 /// `c - a b`, fused or not.
@@ -39,29 +40,6 @@ pub(crate) fn fnma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
 #[inline(always)]
 pub(crate) fn fma<const FMA: bool>(a: f64, b: f64, c: f64) -> f64 {
     if FMA { a.mul_add(b, c) } else { a * b + c }
-}
-
-/// Lower band of a symmetric matrix, row-major: entry (i, i - k) at `i * (b + 1) + k`.
-pub(crate) fn band_cholesky(n: usize, b: usize, band: &mut [f64], what: &str) -> Result<()> {
-    let w = b + 1;
-    for i in 0..n {
-        let j0 = i.saturating_sub(b);
-        for j in j0..=i {
-            let mut s = band[i * w + (i - j)];
-            for k in j0.max(j.saturating_sub(b))..j {
-                s -= band[i * w + (i - k)] * band[j * w + (j - k)];
-            }
-            if i == j {
-                if !(s > 0.0) {
-                    return Err(RailvibError::Singular(format!("{what} is not positive definite (pivot {i})")));
-                }
-                band[i * w] = s.sqrt();
-            } else {
-                band[i * w + (i - j)] = s / band[j * w];
-            }
-        }
-    }
-    Ok(())
 }
 
 /// One side (top, or bottom reversed) of the twisted factorisation, in the
@@ -623,7 +601,7 @@ mod tests {
                 rhs[i] += get(m, i, j) * hm[j] + get(c, i, j) * hc[j];
             }
         }
-        assert!(crate::timedomain::dense_solve(&mut a, &mut rhs, n));
+        assert!(crate::linalg::dense::lu_solve(&mut a, &mut rhs, n));
         rhs
     }
 
@@ -670,7 +648,8 @@ mod tests {
     }
 }
 
-#[cfg(test)]
+/// Timing of the step kernels (`cargo test --release --features timing -- --ignored twisted_timing --nocapture`).
+#[cfg(all(test, feature = "timing"))]
 mod timing {
     use super::*;
 
