@@ -162,18 +162,44 @@ def sim_args():
 
 
 @pytest.mark.parametrize("key, value, words", [
-    ("threads", 3.0, ("threads = 3", "[0, 2]")),
-    ("threads", -1.0, ("threads = -1", "[0, 2]")),
-    ("threads", 1.5, ("threads = 1.5",)),
-    ("output_every", 0.0, ("output_every = 0",)),
-    ("output_every", -5.0, ("output_every = -5",)),
-    ("output_every", float("nan"), ("output_every = NaN",)),
-    ("max_newton_iterations", 0.0, ("max_newton_iterations = 0",)),
-    ("max_newton_iterations", 1e30, ("max_newton_iterations",)),
+    ("threads", 3, ("threads = 3", "[0, 2]")),
+    ("threads", -1, ("threads = -1", "[0, 2]")),
+    ("output_every", 0, ("output_every = 0", "[1, ")),
+    ("output_every", -5, ("output_every = -5", "[1, ")),
+    ("max_newton_iterations", 0, ("max_newton_iterations = 0", "[1, ")),
+    ("max_newton_iterations", 10**30, ("max_newton_iterations = 1000000000000000000000000000000",)),
+    # A float where a count is expected is refused, not cast (1.0 included).
+    ("threads", 1.0, ("threads = 1.0", "integer")),
+    ("threads", 1.5, ("threads = 1.5", "integer")),
+    ("output_every", float("nan"), ("output_every = nan", "integer")),
+    ("max_newton_iterations", 1e30, ("max_newton_iterations = 1e+30", "integer")),
+    ("constant_loads", 0.0, ("constant_loads = 0.0", "float")),
 ])
 def test_time_domain_counts_out_of_range(sim_args, key, value, words):
     args = list(sim_args)
     args[5] = dict(args[5], **{key: value})
+    _raises_value_error(lambda: _core.TimeDomainSimulation(*args), *words)
+
+
+@pytest.mark.parametrize("arg, key, words", [
+    (0, "rail_bending_stiffness", ("track parameter rail_bending_stiffness is missing",)),
+    (2, "c_h", ("contact_table.c_h is missing",)),
+    (5, "dt", ("dt is missing",)),
+])
+def test_time_domain_missing_keys_are_named(sim_args, arg, key, words):
+    args = list(sim_args)
+    args[arg] = {k: v for k, v in args[arg].items() if k != key}
+    _raises_value_error(lambda: _core.TimeDomainSimulation(*args), *words)
+
+
+@pytest.mark.parametrize("arg, key, value, words", [
+    (0, "rail_bending_stiffness", "stiff", ("track parameter rail_bending_stiffness = stiff",)),
+    (5, "speed", None, ("speed = None",)),
+    (5, "rail_output_x", [1.0, 2.0], ("rail_output_x = [1.0, 2.0]",)),
+])
+def test_time_domain_wrong_types_are_named(sim_args, arg, key, value, words):
+    args = list(sim_args)
+    args[arg] = dict(args[arg], **{key: value})
     _raises_value_error(lambda: _core.TimeDomainSimulation(*args), *words)
 
 

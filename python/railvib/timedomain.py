@@ -818,12 +818,12 @@ def simulate(train: Train, track: Track, speed: float, roughness=None, joint: Ra
         "damping_reference_frequency": v.positive("damping_reference_frequency", damping_reference_frequency),
         "front_position": front_position, "contact_damping": np.ascontiguousarray(alpha),
         "lateral_offset": 0.0, "newton_tolerance": v.positive("newton_tolerance", newton_tolerance),
-        "max_newton_iterations": float(v.positive_int("max_newton_iterations", max_newton_iterations)),
-        "output_every": float(output_every), "rail_output_x": rail_output_x,
+        "max_newton_iterations": v.positive_int("max_newton_iterations", max_newton_iterations),
+        "output_every": output_every, "rail_output_x": rail_output_x,
         "max_frequency": v.positive("max_frequency", max_frequency),
         "min_steps_per_period": v.positive("min_steps_per_period", min_steps_per_period),
-        "constant_loads": float(bool(constant_loads)),
-        "threads": float(threads),
+        "constant_loads": bool(constant_loads),
+        "threads": threads,
     }
     params = _fe_params(track, element_length, length)
     sim = _core.TimeDomainSimulation(params, _per_rail_cars(train, rails), table._core(),

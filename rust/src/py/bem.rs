@@ -44,117 +44,99 @@ fn bem25d_solve<'py>(
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
     super::guarded("bem25d_solve", || {
-        solve(py, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs, frequencies, wavenumbers, edge_wavenumbers)
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn solve<'py>(
-    py: Python<'py>,
-    nodes: PyReadonlyArray2<'py, f64>,
-    elements: PyReadonlyArray2<'py, i64>,
-    domains: Vec<DomainArg<'py>>,
-    bc_ca: PyReadonlyArray2<'py, Complex64>,
-    bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
-    loads: Vec<(i64, i64)>,
-    outputs: Vec<(i64, f64)>,
-    frequencies: PyReadonlyArray1<'py, f64>,
-    wavenumbers: Vec<Vec<f64>>,
-    edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
-) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
-    let nodes = nodes.as_array();
-    let elements = elements.as_array();
-    let ca = bc_ca.as_array();
-    let cb = bc_cb.as_array();
-    if nodes.ncols() != 2 || elements.ncols() != 3 || ca.dim() != (nodes.nrows(), 3) || cb.dim() != (nodes.nrows(), 3) {
-        return Err(PyValueError::new_err("nodes (n, 2), elements (ne, 3), bc_ca/bc_cb (n, 3) expected"));
-    }
-    let (n_nodes, n_elements, n_domains) = (nodes.nrows(), elements.nrows(), domains.len());
-    let mut els = Vec::with_capacity(n_elements);
-    for (e, r) in elements.rows().into_iter().enumerate() {
-        let mut el = [0usize; 3];
-        for k in 0..3 {
-            el[k] = index(&format!("elements[{e}][{k}]"), r[k], n_nodes, "node")?;
+        let nodes = nodes.as_array();
+        let elements = elements.as_array();
+        let ca = bc_ca.as_array();
+        let cb = bc_cb.as_array();
+        if nodes.ncols() != 2 || elements.ncols() != 3 || ca.dim() != (nodes.nrows(), 3) || cb.dim() != (nodes.nrows(), 3) {
+            return Err(PyValueError::new_err("nodes (n, 2), elements (ne, 3), bc_ca/bc_cb (n, 3) expected"));
         }
-        els.push(el);
-    }
-    let mut doms = Vec::new();
-    for (i, (cp, cs, rho, eta, el, fl)) in domains.into_iter().enumerate() {
-        if el.len() != fl.len() {
-            return Err(PyValueError::new_err(format!(
-                "domains[{i}]: {} element indices but {} flipped flags: must have the same length",
-                el.len(),
-                fl.len()
-            )));
-        }
-        let el = (el.iter().enumerate())
-            .map(|(k, &e)| index(&format!("domains[{i}] element {k}"), e, n_elements, "element"))
-            .collect::<PyResult<Vec<usize>>>()?;
-        doms.push(DomainSpec {
-            material: Material { cp, cs, rho, loss_factor: eta },
-            elements: el.into_iter().zip(fl).collect(),
-        });
-    }
-    let truncated_ends = (truncated_ends.iter().enumerate())
-        .map(|(t, &(d, n))| {
-            Ok((
-                index(&format!("truncated_ends[{t}] = ({d}, {n}): domain"), d, n_domains, "sub-domain")?,
-                index(&format!("truncated_ends[{t}] = ({d}, {n}): node"), n, n_nodes, "node")?,
-            ))
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    let loads = (loads.iter().enumerate())
-        .map(|(l, &(n, c))| {
-            Ok((
-                index(&format!("loads[{l}] = ({n}, {c}): node"), n, n_nodes, "node")?,
-                index(&format!("loads[{l}] = ({n}, {c}): component"), c, 3, "component (0 x, 1 y, 2 z)")?,
-            ))
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    let outputs = (outputs.iter().enumerate())
-        .map(|(o, &(e, xi))| Ok((index(&format!("outputs[{o}] = ({e}, {xi}): element"), e, n_elements, "element")?, xi)))
-        .collect::<PyResult<Vec<_>>>()?;
-    let bc = (0..nodes.nrows())
-        .map(|n| [0, 1, 2].map(|c| Bc { ca: ca[(n, c)], cb: cb[(n, c)] }))
-        .collect();
-    let problem = Problem {
-        nodes: nodes.rows().into_iter().map(|r| [r[0], r[1]]).collect(),
-        elements: els,
-        domains: doms,
-        bc,
-        truncated_ends,
-        loads,
-        outputs,
-    };
-    let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
-    let k_edge: Vec<Option<Complex64>> = match &edge_wavenumbers {
-        Some(k) => {
-            let s = k.as_slice()?;
-            if s.len() != omegas.len() {
-                return Err(PyValueError::new_err("edge_wavenumbers: one per frequency"));
+        let (n_nodes, n_elements, n_domains) = (nodes.nrows(), elements.nrows(), domains.len());
+        let mut els = Vec::with_capacity(n_elements);
+        for (e, r) in elements.rows().into_iter().enumerate() {
+            let mut el = [0usize; 3];
+            for k in 0..3 {
+                el[k] = index(&format!("elements[{e}][{k}]"), r[k], n_nodes, "node")?;
             }
-            s.iter().map(|&v| Some(v)).collect()
+            els.push(el);
         }
-        None => vec![None; omegas.len()],
-    };
-    let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
-        let model = Model::new(problem)?;
-        let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
-        Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
-    })?;
-    let info = PyDict::new(py);
-    info.set_item("assembly_seconds", timing.assembly)?;
-    info.set_item("integral_seconds", timing.integrals)?;
-    info.set_item("solve_seconds", timing.solve)?;
-    info.set_item("pairs", timing.pairs)?;
-    info.set_item("system_size", timing.system_size)?;
-    info.set_item("n_dof", n_dof)?;
-    info.set_item("symmetric", sym)?;
-    info.set_item("distinct_element_integrals", counts.0)?;
-    info.set_item("node_element_pairs", counts.1)?;
-    let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
-    Ok((arrays, info))
+        let mut doms = Vec::new();
+        for (i, (cp, cs, rho, eta, el, fl)) in domains.into_iter().enumerate() {
+            if el.len() != fl.len() {
+                return Err(PyValueError::new_err(format!(
+                    "domains[{i}]: {} element indices but {} flipped flags: must have the same length",
+                    el.len(),
+                    fl.len()
+                )));
+            }
+            let el = (el.iter().enumerate())
+                .map(|(k, &e)| index(&format!("domains[{i}] element {k}"), e, n_elements, "element"))
+                .collect::<PyResult<Vec<usize>>>()?;
+            doms.push(DomainSpec {
+                material: Material { cp, cs, rho, loss_factor: eta },
+                elements: el.into_iter().zip(fl).collect(),
+            });
+        }
+        let truncated_ends = (truncated_ends.iter().enumerate())
+            .map(|(t, &(d, n))| {
+                Ok((
+                    index(&format!("truncated_ends[{t}] = ({d}, {n}): domain"), d, n_domains, "sub-domain")?,
+                    index(&format!("truncated_ends[{t}] = ({d}, {n}): node"), n, n_nodes, "node")?,
+                ))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let loads = (loads.iter().enumerate())
+            .map(|(l, &(n, c))| {
+                Ok((
+                    index(&format!("loads[{l}] = ({n}, {c}): node"), n, n_nodes, "node")?,
+                    index(&format!("loads[{l}] = ({n}, {c}): component"), c, 3, "component (0 x, 1 y, 2 z)")?,
+                ))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        let outputs = (outputs.iter().enumerate())
+            .map(|(o, &(e, xi))| Ok((index(&format!("outputs[{o}] = ({e}, {xi}): element"), e, n_elements, "element")?, xi)))
+            .collect::<PyResult<Vec<_>>>()?;
+        let bc = (0..nodes.nrows())
+            .map(|n| [0, 1, 2].map(|c| Bc { ca: ca[(n, c)], cb: cb[(n, c)] }))
+            .collect();
+        let problem = Problem {
+            nodes: nodes.rows().into_iter().map(|r| [r[0], r[1]]).collect(),
+            elements: els,
+            domains: doms,
+            bc,
+            truncated_ends,
+            loads,
+            outputs,
+        };
+        let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+        let k_edge: Vec<Option<Complex64>> = match &edge_wavenumbers {
+            Some(k) => {
+                let s = k.as_slice()?;
+                if s.len() != omegas.len() {
+                    return Err(PyValueError::new_err("edge_wavenumbers: one per frequency"));
+                }
+                s.iter().map(|&v| Some(v)).collect()
+            }
+            None => vec![None; omegas.len()],
+        };
+        let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+            let model = Model::new(problem)?;
+            let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
+            Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
+        })?;
+        let info = PyDict::new(py);
+        info.set_item("assembly_seconds", timing.assembly)?;
+        info.set_item("integral_seconds", timing.integrals)?;
+        info.set_item("solve_seconds", timing.solve)?;
+        info.set_item("pairs", timing.pairs)?;
+        info.set_item("system_size", timing.system_size)?;
+        info.set_item("n_dof", n_dof)?;
+        info.set_item("symmetric", sym)?;
+        info.set_item("distinct_element_integrals", counts.0)?;
+        info.set_item("node_element_pairs", counts.1)?;
+        let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
+        Ok((arrays, info))
+    })
 }
 
 /// The largest system of the LU benchmark: 2^13 unknowns (a 1.1 GB matrix).

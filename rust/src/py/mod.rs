@@ -7,6 +7,7 @@ use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError}
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+mod extract;
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
 mod fe25d;
@@ -66,41 +67,69 @@ pub(crate) fn guarded<T>(function: &str, body: impl FnOnce() -> PyResult<T>) -> 
     })
 }
 
-fn get_f64(d: &Bound<'_, PyDict>, key: &str) -> PyResult<f64> {
-    match d.get_item(key)? {
-        Some(v) => v.extract::<f64>().map_err(|_| {
-            PyValueError::new_err(format!("track parameter {key} = {v}: must be a real number"))
-        }),
-        None => Err(PyValueError::new_err(format!("track parameter {key} is missing"))),
-    }
+/// The dict made by `railvib.track._fe_params` (the `invert_*` keys only
+/// with an invert, see [`InvertDict`]).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct TrackDict {
+    rail_bending_stiffness: f64,
+    rail_mass_per_length: f64,
+    rail_loss_factor: f64,
+    pad_stiffness: f64,
+    pad_loss_factor: f64,
+    pad_dashpot: f64,
+    sleeper_mass: f64,
+    support_stiffness: f64,
+    support_loss_factor: f64,
+    support_dashpot: f64,
+    sleeper_spacing: f64,
+    element_length: f64,
+    length: f64,
+}
+
+/// The `invert_*` keys of the track dict.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct InvertDict {
+    invert_bending_stiffness: f64,
+    invert_mass_per_length: f64,
+    invert_foundation_stiffness: f64,
+    invert_loss_factor: f64,
+    invert_foundation_loss_factor: f64,
 }
 
 /// Build the Rust track parameters from the dict made by `railvib.track._fe_params`.
 pub(crate) fn track_params(d: &Bound<'_, PyDict>) -> PyResult<TrackParams> {
+    const WHAT: &str = "track parameter ";
+    let t: TrackDict = extract::from_dict(d, WHAT)?;
+    let invert = match d.contains("invert_bending_stiffness")? {
+        false => None,
+        true => {
+            let i: InvertDict = extract::from_dict(d, WHAT)?;
+            Some(InvertParams {
+                bending_stiffness: i.invert_bending_stiffness,
+                mass_per_length: i.invert_mass_per_length,
+                foundation_stiffness: i.invert_foundation_stiffness,
+                loss_factor: i.invert_loss_factor,
+                foundation_loss_factor: i.invert_foundation_loss_factor,
+            })
+        }
+    };
     Ok(TrackParams {
-        rail_bending_stiffness: get_f64(d, "rail_bending_stiffness")?,
-        rail_mass_per_length: get_f64(d, "rail_mass_per_length")?,
-        rail_loss_factor: get_f64(d, "rail_loss_factor")?,
-        pad_stiffness: get_f64(d, "pad_stiffness")?,
-        pad_loss_factor: get_f64(d, "pad_loss_factor")?,
-        pad_dashpot: get_f64(d, "pad_dashpot")?,
-        sleeper_mass: get_f64(d, "sleeper_mass")?,
-        support_stiffness: get_f64(d, "support_stiffness")?,
-        support_loss_factor: get_f64(d, "support_loss_factor")?,
-        support_dashpot: get_f64(d, "support_dashpot")?,
-        sleeper_spacing: get_f64(d, "sleeper_spacing")?,
-        element_length: get_f64(d, "element_length")?,
-        length: get_f64(d, "length")?,
-        invert: match d.get_item("invert_bending_stiffness")? {
-            None => None,
-            Some(_) => Some(InvertParams {
-                bending_stiffness: get_f64(d, "invert_bending_stiffness")?,
-                mass_per_length: get_f64(d, "invert_mass_per_length")?,
-                foundation_stiffness: get_f64(d, "invert_foundation_stiffness")?,
-                loss_factor: get_f64(d, "invert_loss_factor")?,
-                foundation_loss_factor: get_f64(d, "invert_foundation_loss_factor")?,
-            }),
-        },
+        rail_bending_stiffness: t.rail_bending_stiffness,
+        rail_mass_per_length: t.rail_mass_per_length,
+        rail_loss_factor: t.rail_loss_factor,
+        pad_stiffness: t.pad_stiffness,
+        pad_loss_factor: t.pad_loss_factor,
+        pad_dashpot: t.pad_dashpot,
+        sleeper_mass: t.sleeper_mass,
+        support_stiffness: t.support_stiffness,
+        support_loss_factor: t.support_loss_factor,
+        support_dashpot: t.support_dashpot,
+        sleeper_spacing: t.sleeper_spacing,
+        element_length: t.element_length,
+        length: t.length,
+        invert,
     })
 }
 
@@ -138,34 +167,22 @@ fn fe_track_receptance<'py>(
     reference_frequency: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
     guarded("fe_track_receptance", || {
-        receptance(py, params, frequencies, force_x, response_x, damping, reference_frequency)
+        let params = track_params(params)?;
+        let model = damping_model(damping, reference_frequency)?;
+        let omegas: Vec<f64> =
+            frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+        let response_x: Vec<f64> = response_x.as_slice()?.to_vec();
+        let rows = py.detach(move || -> Result<Vec<Vec<Complex64>>, CoreError> {
+            let track = FeTrack::new(params)?;
+            let load = track.rail_point(force_x)?;
+            let responses = response_x
+                .iter()
+                .map(|&x| track.rail_point(x))
+                .collect::<Result<Vec<_>, _>>()?;
+            track.structure.harmonic_response(&omegas, &load, &responses, model)
+        })?;
+        PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
     })
-}
-
-fn receptance<'py>(
-    py: Python<'py>,
-    params: &Bound<'py, PyDict>,
-    frequencies: PyReadonlyArray1<'py, f64>,
-    force_x: f64,
-    response_x: PyReadonlyArray1<'py, f64>,
-    damping: &str,
-    reference_frequency: Option<f64>,
-) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
-    let params = track_params(params)?;
-    let model = damping_model(damping, reference_frequency)?;
-    let omegas: Vec<f64> =
-        frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
-    let response_x: Vec<f64> = response_x.as_slice()?.to_vec();
-    let rows = py.detach(move || -> Result<Vec<Vec<Complex64>>, CoreError> {
-        let track = FeTrack::new(params)?;
-        let load = track.rail_point(force_x)?;
-        let responses = response_x
-            .iter()
-            .map(|&x| track.rail_point(x))
-            .collect::<Result<Vec<_>, _>>()?;
-        track.structure.harmonic_response(&omegas, &load, &responses, model)
-    })?;
-    PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
 }
 
 /// Layout of the FE track: (rail node x, sleeper x), m.

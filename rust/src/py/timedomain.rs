@@ -6,152 +6,169 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use super::extract;
 use crate::error::RailvibError as CoreError;
 use crate::timedomain::{ContactTable, History, SimOptions, Simulation, UniformProfile};
 use crate::track_fe::{FeTrack, RailJointParams};
 use crate::vehicle::{BumpStopParams, CarParams, VehicleModel, WheelModeParams};
-
-fn f64_of(d: &Bound<'_, PyDict>, what: &str, key: &str) -> PyResult<f64> {
-    match d.get_item(key)? {
-        Some(v) => v
-            .extract::<f64>()
-            .map_err(|_| PyValueError::new_err(format!("{what}{key} = {v}: must be a real number"))),
-        None => Err(PyValueError::new_err(format!("{what}{key} is missing"))),
-    }
-}
-
-/// A whole number in `[lo, hi]` (passed as a float in the options dict).
-fn count_of(d: &Bound<'_, PyDict>, what: &str, key: &str, lo: usize, hi: usize) -> PyResult<usize> {
-    let v = f64_of(d, what, key)?;
-    if !(v.is_finite() && v.fract() == 0.0 && v >= lo as f64 && v <= hi as f64) {
-        return Err(PyValueError::new_err(format!("{what}{key} = {v}: must be a whole number in [{lo}, {hi}]")));
-    }
-    Ok(v as usize)
-}
 
 /// A count passed from Python as an int: >= 0 and representable.
 fn non_negative_count(name: &str, value: i64) -> PyResult<usize> {
     usize::try_from(value).map_err(|_| PyValueError::new_err(format!("{name} = {value}: must be an integer >= 0")))
 }
 
-fn vec_of(d: &Bound<'_, PyDict>, what: &str, key: &str) -> PyResult<Vec<f64>> {
-    match d.get_item(key)? {
-        Some(v) => {
-            let arr: PyReadonlyArray1<'_, f64> = v.extract().map_err(|_| {
-                PyValueError::new_err(format!("{what}{key}: must be a 1-D float64 numpy array"))
-            })?;
-            Ok(arr.as_array().to_vec())
-        }
-        None => Err(PyValueError::new_err(format!("{what}{key} is missing"))),
+/// One car of `cars` (per rail), made by `railvib.timedomain._per_rail_cars`;
+/// the `wheel_mode_*` keys (one value per mode) only when it has wheel modes.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct CarDict<'py> {
+    centre_offset: f64,
+    body_mass: f64,
+    body_pitch_inertia: f64,
+    bogie_frame_mass: f64,
+    bogie_pitch_inertia: f64,
+    wheelset_mass: f64,
+    bogie_spacing: f64,
+    axle_spacing: f64,
+    primary_stiffness: f64,
+    primary_damping: f64,
+    secondary_stiffness: f64,
+    secondary_damping: f64,
+    bump_stop_clearance: f64,
+    /// 0: no bump stop.
+    bump_stop_stiffness: f64,
+    #[pyo3(default)]
+    wheel_mode_frequencies: Option<PyReadonlyArray1<'py, f64>>,
+    #[pyo3(default)]
+    wheel_mode_masses: Option<PyReadonlyArray1<'py, f64>>,
+    #[pyo3(default)]
+    wheel_mode_damping_ratios: Option<PyReadonlyArray1<'py, f64>>,
+    #[pyo3(default)]
+    wheel_mode_amplitudes: Option<PyReadonlyArray1<'py, f64>>,
+}
+
+impl CarDict<'_> {
+    /// The wheel modes: none without `wheel_mode_frequencies`, else one per
+    /// frequency, with the other three keys of the same length.
+    fn wheel_modes(&self, what: &str) -> PyResult<Vec<WheelModeParams>> {
+        let Some(f) = &self.wheel_mode_frequencies else { return Ok(Vec::new()) };
+        let f = f.as_array();
+        let per_mode = |a: &Option<PyReadonlyArray1<'_, f64>>, key: &str| -> PyResult<Vec<f64>> {
+            let a = a.as_ref().ok_or_else(|| PyValueError::new_err(format!("{what}{key} is missing")))?.as_array();
+            if a.len() != f.len() {
+                return Err(PyValueError::new_err(format!("{what}{key}: {} values for {} wheel_mode_frequencies: must have the same length", a.len(), f.len())));
+            }
+            Ok(a.to_vec())
+        };
+        let m = per_mode(&self.wheel_mode_masses, "wheel_mode_masses")?;
+        let z = per_mode(&self.wheel_mode_damping_ratios, "wheel_mode_damping_ratios")?;
+        let a = per_mode(&self.wheel_mode_amplitudes, "wheel_mode_amplitudes")?;
+        Ok((0..f.len())
+            .map(|k| WheelModeParams { natural_frequency: f[k], modal_mass: m[k], damping_ratio: z[k], mode_shape_amplitude: a[k] })
+            .collect())
     }
 }
 
-fn profile_of(d: &Bound<'_, PyDict>) -> PyResult<UniformProfile> {
-    Ok(UniformProfile {
-        start: f64_of(d, "profile.", "start")?,
-        spacing: f64_of(d, "profile.", "spacing")?,
-        values: vec_of(d, "profile.", "values")?,
+fn car_params(c: &Bound<'_, PyDict>, what: &str) -> PyResult<CarParams> {
+    let car: CarDict = extract::from_dict(c, what)?;
+    let bump_stop = (car.bump_stop_stiffness > 0.0).then_some(BumpStopParams { clearance: car.bump_stop_clearance, stiffness: car.bump_stop_stiffness });
+    Ok(CarParams {
+        centre_offset: car.centre_offset,
+        body_mass: car.body_mass,
+        body_pitch_inertia: car.body_pitch_inertia,
+        bogie_frame_mass: car.bogie_frame_mass,
+        bogie_pitch_inertia: car.bogie_pitch_inertia,
+        wheelset_mass: car.wheelset_mass,
+        bogie_spacing: car.bogie_spacing,
+        axle_spacing: car.axle_spacing,
+        primary_stiffness: car.primary_stiffness,
+        primary_damping: car.primary_damping,
+        secondary_stiffness: car.secondary_stiffness,
+        secondary_damping: car.secondary_damping,
+        bump_stop,
+        wheel_modes: car.wheel_modes(what)?,
     })
 }
 
-/// Build the simulation from the dicts prepared by `railvib.timedomain.simulate`.
-#[allow(clippy::too_many_arguments)]
-fn build(
-    py: Python<'_>,
-    track: &Bound<'_, PyDict>,
-    cars: &Bound<'_, PyList>,
-    contact_table: &Bound<'_, PyDict>,
-    rail_profile: &Bound<'_, PyDict>,
-    wheel_profiles: &Bound<'_, PyList>,
-    options: &Bound<'_, PyDict>,
-    joint: Option<&Bound<'_, PyDict>>,
-) -> PyResult<TimeDomainSimulation> {
-    let params = super::track_params(track)?;
-    let joint = match joint {
-        None => None,
-        Some(j) => Some(RailJointParams {
-            position: f64_of(j, "joint.", "position")?,
-            gap: f64_of(j, "joint.", "gap")?,
-            clamp_bending_stiffness: f64_of(j, "joint.", "clamp_bending_stiffness")?,
-            clamp_mass_per_length: f64_of(j, "joint.", "clamp_mass_per_length")?,
-            clamp_length: f64_of(j, "joint.", "clamp_length")?,
-            bolt_stiffness: f64_of(j, "joint.", "bolt_stiffness")?,
-        }),
-    };
-    let mut car_params = Vec::new();
-    for (i, c) in cars.iter().enumerate() {
-        let c = c.cast::<PyDict>().map_err(|_| PyValueError::new_err(format!("cars[{i}]: must be a dict")))?;
-        let what = format!("cars[{i}].");
-        let clearance = f64_of(c, &what, "bump_stop_clearance")?;
-        let bs_k = f64_of(c, &what, "bump_stop_stiffness")?;
-        let wheel_modes = if c.get_item("wheel_mode_frequencies")?.is_some() {
-            let f = vec_of(c, &what, "wheel_mode_frequencies")?;
-            let m = vec_of(c, &what, "wheel_mode_masses")?;
-            let z = vec_of(c, &what, "wheel_mode_damping_ratios")?;
-            let a = vec_of(c, &what, "wheel_mode_amplitudes")?;
-            if m.len() != f.len() || z.len() != f.len() || a.len() != f.len() {
-                return Err(PyValueError::new_err(format!("{what}wheel_mode_*: must have the same length")));
-            }
-            (0..f.len())
-                .map(|k| WheelModeParams { natural_frequency: f[k], modal_mass: m[k], damping_ratio: z[k], mode_shape_amplitude: a[k] })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        car_params.push(CarParams {
-            centre_offset: f64_of(c, &what, "centre_offset")?,
-            body_mass: f64_of(c, &what, "body_mass")?,
-            body_pitch_inertia: f64_of(c, &what, "body_pitch_inertia")?,
-            bogie_frame_mass: f64_of(c, &what, "bogie_frame_mass")?,
-            bogie_pitch_inertia: f64_of(c, &what, "bogie_pitch_inertia")?,
-            wheelset_mass: f64_of(c, &what, "wheelset_mass")?,
-            bogie_spacing: f64_of(c, &what, "bogie_spacing")?,
-            axle_spacing: f64_of(c, &what, "axle_spacing")?,
-            primary_stiffness: f64_of(c, &what, "primary_stiffness")?,
-            primary_damping: f64_of(c, &what, "primary_damping")?,
-            secondary_stiffness: f64_of(c, &what, "secondary_stiffness")?,
-            secondary_damping: f64_of(c, &what, "secondary_damping")?,
-            bump_stop: if bs_k > 0.0 { Some(BumpStopParams { clearance, stiffness: bs_k }) } else { None },
-            wheel_modes,
-        });
-    }
-    let table = ContactTable {
-        offsets: vec_of(contact_table, "contact_table.", "offsets")?,
-        positions: vec_of(contact_table, "contact_table.", "positions")?,
-        c_h: vec_of(contact_table, "contact_table.", "c_h")?,
-        rolling_radius: vec_of(contact_table, "contact_table.", "rolling_radius")?,
-        contact_angle: vec_of(contact_table, "contact_table.", "contact_angle")?,
-    };
-    let rail = profile_of(rail_profile)?;
-    let mut wheels = Vec::new();
-    for w in wheel_profiles.iter() {
-        let w = w.cast::<PyDict>().map_err(|_| PyValueError::new_err("wheel_profiles: must be dicts"))?;
-        wheels.push(profile_of(w)?);
-    }
-    let opt = SimOptions {
-        speed: f64_of(options, "", "speed")?,
-        dt: f64_of(options, "", "dt")?,
-        beta: f64_of(options, "", "beta")?,
-        gamma: f64_of(options, "", "gamma")?,
-        damping_reference_frequency: f64_of(options, "", "damping_reference_frequency")?,
-        front_position: f64_of(options, "", "front_position")?,
-        contact_damping: vec_of(options, "", "contact_damping")?,
-        lateral_offset: f64_of(options, "", "lateral_offset")?,
-        newton_tolerance: f64_of(options, "", "newton_tolerance")?,
-        max_newton_iterations: count_of(options, "", "max_newton_iterations", 1, u32::MAX as usize)?,
-        output_every: count_of(options, "", "output_every", 1, 1 << 40)?,
-        rail_output_x: vec_of(options, "", "rail_output_x")?,
-        max_frequency: f64_of(options, "", "max_frequency")?,
-        min_steps_per_period: f64_of(options, "", "min_steps_per_period")?,
-        constant_loads: f64_of(options, "", "constant_loads")? != 0.0,
-        threads: count_of(options, "", "threads", 0, 2)?,
-    };
-    let inner = py.detach(move || -> Result<Simulation, CoreError> {
-        let track = FeTrack::with_joint(params, joint)?;
-        let vehicle = VehicleModel::new(&car_params)?;
-        Simulation::new(track, vehicle, table, rail, wheels, opt)
-    })?;
-    Ok(TimeDomainSimulation { inner })
+/// The rail joint dict.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct JointDict {
+    position: f64,
+    gap: f64,
+    clamp_bending_stiffness: f64,
+    clamp_mass_per_length: f64,
+    clamp_length: f64,
+    bolt_stiffness: f64,
+}
+
+/// The contact table dict (`railvib.timedomain.ContactTable._core`).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ContactTableDict<'py> {
+    offsets: PyReadonlyArray1<'py, f64>,
+    positions: PyReadonlyArray1<'py, f64>,
+    c_h: PyReadonlyArray1<'py, f64>,
+    rolling_radius: PyReadonlyArray1<'py, f64>,
+    contact_angle: PyReadonlyArray1<'py, f64>,
+}
+
+/// A profile dict (`railvib.timedomain._profile_dict`).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct ProfileDict<'py> {
+    start: f64,
+    spacing: f64,
+    values: PyReadonlyArray1<'py, f64>,
+}
+
+fn profile_of(d: &Bound<'_, PyDict>, what: &str) -> PyResult<UniformProfile> {
+    let p: ProfileDict = extract::from_dict(d, what)?;
+    Ok(UniformProfile { start: p.start, spacing: p.spacing, values: p.values.as_array().to_vec() })
+}
+
+/// The options dict of `railvib.timedomain.simulate` (counts as ints).
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+struct OptionsDict<'py> {
+    speed: f64,
+    dt: f64,
+    beta: f64,
+    gamma: f64,
+    damping_reference_frequency: f64,
+    front_position: f64,
+    contact_damping: PyReadonlyArray1<'py, f64>,
+    lateral_offset: f64,
+    newton_tolerance: f64,
+    max_newton_iterations: i64,
+    output_every: i64,
+    rail_output_x: PyReadonlyArray1<'py, f64>,
+    max_frequency: f64,
+    min_steps_per_period: f64,
+    constant_loads: bool,
+    threads: i64,
+}
+
+fn sim_options(d: &Bound<'_, PyDict>) -> PyResult<SimOptions> {
+    let o: OptionsDict = extract::from_dict(d, "")?;
+    Ok(SimOptions {
+        speed: o.speed,
+        dt: o.dt,
+        beta: o.beta,
+        gamma: o.gamma,
+        damping_reference_frequency: o.damping_reference_frequency,
+        front_position: o.front_position,
+        contact_damping: o.contact_damping.as_array().to_vec(),
+        lateral_offset: o.lateral_offset,
+        newton_tolerance: o.newton_tolerance,
+        max_newton_iterations: extract::count("", "max_newton_iterations", o.max_newton_iterations, 1, u32::MAX as usize)?,
+        output_every: extract::count("", "output_every", o.output_every, 1, 1 << 40)?,
+        rail_output_x: o.rail_output_x.as_array().to_vec(),
+        max_frequency: o.max_frequency,
+        min_steps_per_period: o.min_steps_per_period,
+        constant_loads: o.constant_loads,
+        threads: extract::count("", "threads", o.threads, 0, 2)?,
+    })
 }
 
 /// A time-domain pass-by: built in static equilibrium, advanced in chunks.
@@ -175,7 +192,47 @@ impl TimeDomainSimulation {
         joint: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         super::guarded("TimeDomainSimulation", || {
-            build(py, track, cars, contact_table, rail_profile, wheel_profiles, options, joint)
+            let params = super::track_params(track)?;
+            let joint = match joint {
+                None => None,
+                Some(j) => {
+                    let j: JointDict = extract::from_dict(j, "joint.")?;
+                    Some(RailJointParams {
+                        position: j.position,
+                        gap: j.gap,
+                        clamp_bending_stiffness: j.clamp_bending_stiffness,
+                        clamp_mass_per_length: j.clamp_mass_per_length,
+                        clamp_length: j.clamp_length,
+                        bolt_stiffness: j.bolt_stiffness,
+                    })
+                }
+            };
+            let mut car_params = Vec::new();
+            for (i, c) in cars.iter().enumerate() {
+                let c = c.cast::<PyDict>().map_err(|_| PyValueError::new_err(format!("cars[{i}]: must be a dict")))?;
+                car_params.push(self::car_params(c, &format!("cars[{i}]."))?);
+            }
+            let t: ContactTableDict = extract::from_dict(contact_table, "contact_table.")?;
+            let table = ContactTable {
+                offsets: t.offsets.as_array().to_vec(),
+                positions: t.positions.as_array().to_vec(),
+                c_h: t.c_h.as_array().to_vec(),
+                rolling_radius: t.rolling_radius.as_array().to_vec(),
+                contact_angle: t.contact_angle.as_array().to_vec(),
+            };
+            let rail = profile_of(rail_profile, "profile.")?;
+            let mut wheels = Vec::new();
+            for w in wheel_profiles.iter() {
+                let w = w.cast::<PyDict>().map_err(|_| PyValueError::new_err("wheel_profiles: must be dicts"))?;
+                wheels.push(profile_of(w, "profile.")?);
+            }
+            let opt = sim_options(options)?;
+            let inner = py.detach(move || -> Result<Simulation, CoreError> {
+                let track = FeTrack::with_joint(params, joint)?;
+                let vehicle = VehicleModel::new(&car_params)?;
+                Simulation::new(track, vehicle, table, rail, wheels, opt)
+            })?;
+            Ok(TimeDomainSimulation { inner })
         })
     }
 
