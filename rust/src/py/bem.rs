@@ -44,45 +44,27 @@ fn bem25d_solve<'py>(
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
     super::guarded("bem25d_solve", || {
-        solve(py, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs, frequencies, wavenumbers, edge_wavenumbers)
+        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs)?;
+        let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
+        let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
+        let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+            let model = Model::new(problem)?;
+            let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
+            Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
+        })?;
+        let info = PyDict::new(py);
+        info.set_item("assembly_seconds", timing.assembly)?;
+        info.set_item("integral_seconds", timing.integrals)?;
+        info.set_item("solve_seconds", timing.solve)?;
+        info.set_item("pairs", timing.pairs)?;
+        info.set_item("system_size", timing.system_size)?;
+        info.set_item("n_dof", n_dof)?;
+        info.set_item("symmetric", sym)?;
+        info.set_item("distinct_element_integrals", counts.0)?;
+        info.set_item("node_element_pairs", counts.1)?;
+        let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
+        Ok((arrays, info))
     })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn solve<'py>(
-    py: Python<'py>,
-    nodes: PyReadonlyArray2<'py, f64>,
-    elements: PyReadonlyArray2<'py, i64>,
-    domains: Vec<DomainArg<'py>>,
-    bc_ca: PyReadonlyArray2<'py, Complex64>,
-    bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
-    loads: Vec<(i64, i64)>,
-    outputs: Vec<(i64, f64)>,
-    frequencies: PyReadonlyArray1<'py, f64>,
-    wavenumbers: Vec<Vec<f64>>,
-    edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
-) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
-    let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs)?;
-    let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
-    let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
-    let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
-        let model = Model::new(problem)?;
-        let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
-        Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
-    })?;
-    let info = PyDict::new(py);
-    info.set_item("assembly_seconds", timing.assembly)?;
-    info.set_item("integral_seconds", timing.integrals)?;
-    info.set_item("solve_seconds", timing.solve)?;
-    info.set_item("pairs", timing.pairs)?;
-    info.set_item("system_size", timing.system_size)?;
-    info.set_item("n_dof", n_dof)?;
-    info.set_item("symmetric", sym)?;
-    info.set_item("distinct_element_integrals", counts.0)?;
-    info.set_item("node_element_pairs", counts.1)?;
-    let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
-    Ok((arrays, info))
 }
 
 /// The BE problem from the binding's arguments (every index checked).
