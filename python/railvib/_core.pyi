@@ -16,6 +16,7 @@ __all__ = [
     "TimeDomainSimulation",
     "bem25d_solve",
     "bem25d_lu_benchmark",
+    "febe25d_solve",
     "Fe25dModel",
 ]
 
@@ -72,6 +73,21 @@ def bem25d_solve(
     edge_wavenumbers: npt.NDArray[np.complex128] | None = None,
 ) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 def bem25d_lu_benchmark(n: int, repeats: int) -> float: ...
+def febe25d_solve(
+    fe: Fe25dModel,
+    nodes: npt.NDArray[np.float64],
+    elements: npt.NDArray[np.int64],
+    domains: list,
+    bc_ca: npt.NDArray[np.complex128],
+    bc_cb: npt.NDArray[np.complex128],
+    truncated_ends: list[tuple[int, int]],
+    interface: list[tuple[int, int]],
+    loads: list[tuple[str, int, int]],
+    outputs: list[tuple[str, int, float, float]],
+    frequencies: npt.NDArray[np.float64],
+    wavenumbers: list[list[float]],
+    edge_wavenumbers: npt.NDArray[np.complex128] | None = None,
+) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 
 @final
 class Fe25dModel:

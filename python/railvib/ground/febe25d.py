@@ -56,12 +56,16 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from railvib import _validate as v
 from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
 from railvib.ground.layered import Layer, rayleigh_speed
+
+if TYPE_CHECKING:
+    from railvib.ground.bem25d import BoundaryConditions, Mesh
 
 __all__ = ["SolidMaterial", "Element", "Beam", "Spring", "NodeMass", "Section", "Model",
            "plate_strip", "lined_tunnel", "wavenumber_panels", "forced_response", "receptance", "dispersion_frequencies",
@@ -609,7 +613,7 @@ def _locate_on_boundary(mesh, y: float, z: float, tol: float):
             d = float(np.linalg.norm(_shape1d(xi) @ xs - p))
             if best is None or d < best[0]:
                 best = (d, xi)
-        if best[0] <= tol:
+        if best is not None and best[0] <= tol:
             return int(e), best[1]
     return None
 
@@ -678,10 +682,10 @@ class Model(GroundModel):
     """
 
     section: Section
-    mesh: object
+    mesh: Mesh
     materials: tuple
     load_node: int
-    boundary_conditions: object = None
+    boundary_conditions: BoundaryConditions | None = None
     interface: tuple | None = None
     origin: tuple = (0.0, 0.0)
     surface_depth: float | None = 0.0
@@ -812,17 +816,17 @@ class Model(GroundModel):
 
     def _solve(self, freq, ks_list, outputs, loads):
         from railvib import _core as core
-        from railvib.ground import bem25d
         ms = self.mesh
+        bc = self.boundary_conditions
+        assert bc is not None and self.interface is not None  # set by __post_init__
         doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
                 for m, (idx, fl) in zip(self.materials, ms.domains)]
         ke = self._edge_wavenumbers(freq)
         raw, info = core.febe25d_solve(
             self.section.core, np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
-            np.ascontiguousarray(self.boundary_conditions.ca), np.ascontiguousarray(self.boundary_conditions.cb),
+            np.ascontiguousarray(bc.ca), np.ascontiguousarray(bc.cb),
             list(ms.truncated_ends), list(self.interface), loads, outputs,
             np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
-        _ = bem25d
         return [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)], info
 
     def response_fk(self, f, k, x_unused=None, y=0.0, component: str = "zz", z=None):
@@ -911,7 +915,7 @@ def wavenumber_panels(f: float, slowest_speed: float, x_max: float = 0.0, d_min:
     if k_max is None:
         k_max = k1 + min(20.0, 40.0 / max(d_min, 1e-9))
     xg, wg = np.polynomial.legendre.leggauss(nodes)
-    edges = [np.linspace(0.0, k1, fine_panels + 1)]
+    edges: list = [np.linspace(0.0, k1, fine_panels + 1)]
     h_cap = min(0.5, 0.8 * 2 * np.pi / max(abs(x_max), 1e-9))
     kc, h = k1, ks / 4
     while kc < k_max - 1e-12:
@@ -941,15 +945,15 @@ def _ring_section(radii, n_around: int, material_of_layer, z_axis: float):
     radius j, angle i (mid rings only at even i)."""
     na = 2 * n_around
     idx = {}
-    nodes = []
+    points: list[tuple[float, float]] = []
     for j, r in enumerate(radii):
         for i in range(na):
             if j % 2 == 1 and i % 2 == 1:
                 continue
             th = np.pi * i / n_around
-            idx[(j, i)] = len(nodes)
-            nodes.append((-r * np.sin(th), z_axis + r * np.cos(th)))
-    nodes = np.array(nodes)
+            idx[(j, i)] = len(points)
+            points.append((-r * np.sin(th), z_axis + r * np.cos(th)))
+    nodes = np.array(points)
     elements = []
     for j in range(0, len(radii) - 2, 2):
         for i in range(0, na, 2):
