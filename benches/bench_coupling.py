@@ -15,6 +15,7 @@ S_FF from F and evaluates Y^H S_FF Y) is run on a subset of frequency bins
 counts), and its time is extrapolated linearly in the number of bins.  Prints JSON.
 
 Run: python3 benches/bench_coupling.py [--stride 256] [--repeat 3] [--workers N (default: the cores)]
+[--receivers 20]
 (needs about 15 GB of memory).
 """
 
@@ -59,11 +60,14 @@ def main() -> None:
                     help="threads of the force FFTs and of the rank-1 sum")
     ap.add_argument("--repeat", type=int, default=3, help="best of N runs of the rank-1 timings")
     ap.add_argument("--fmax", type=float, default=250.0, help="also time the rank-1 kernel on 0..fmax Hz")
+    ap.add_argument("--receivers", type=int, default=N_RECEIVERS,
+                    help="receivers (fewer for a quick check: memory grows with them)")
     args = ap.parse_args()
+    n_receivers = args.receivers
     rng = np.random.default_rng(1)
     time_axis = np.arange(N_TIME) * DT
     forces = 1e4 + 2e3 * rng.standard_normal((N_SLEEPERS, N_TIME))
-    receivers_y = np.linspace(4.0, 23.0, N_RECEIVERS)
+    receivers_y = np.linspace(4.0, 23.0, n_receivers)
     T = hybrid.record_duration(time_axis)
 
     # --- rank-1 path, including the FFTs ---------------------------------
@@ -81,7 +85,7 @@ def main() -> None:
     # them (the ground is evaluated per frequency for all sleepers): the
     # logical (R, N, n_f) array is a transposed view of (n_f, R, N).
     t1 = time.perf_counter()
-    Y_store = np.empty((f.size, N_RECEIVERS, N_SLEEPERS), dtype=complex)  # 6.4 GB
+    Y_store = np.empty((f.size, n_receivers, N_SLEEPERS), dtype=complex)  # 6.4 GB for 20
     for r, yr in enumerate(receivers_y):
         Y_store[:, r, :] = mobilities(f, yr).T
     Y_all = Y_store.transpose(1, 2, 0)
@@ -101,7 +105,7 @@ def main() -> None:
         lambda: hybrid.receiver_psd(F, Y_all, T, method="rank1", workers=args.workers))
     # The same, one call per receiver.
     t1 = time.perf_counter()
-    for r in range(N_RECEIVERS):
+    for r in range(n_receivers):
         hybrid.receiver_psd(F, Y_all[r], T, method="rank1", workers=args.workers)
     t_kernel_per_receiver = time.perf_counter() - t1
     # The same mobilities stored sleeper-major (each sleeper's spectrum contiguous).
@@ -153,7 +157,7 @@ def main() -> None:
         "benchmark": "hybrid coupling, rank-1 vs full N x N",
         "inputs": "synthetic: random forces, smooth analytic mobilities (timing only)",
         "n_sleepers": N_SLEEPERS,
-        "n_receivers": N_RECEIVERS,
+        "n_receivers": n_receivers,
         "n_time": N_TIME,
         "n_frequencies": int(f.size),
         "rank1_seconds_total_including_fft": round(t_rank1, 3),

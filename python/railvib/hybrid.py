@@ -782,19 +782,28 @@ class ReceiverResponse:
         Averaging time T = simulated record length, s.
     passage_time : float or None
         t_v, s.
-    time : (n_fft,) s and velocity : (n_r, n_fft) m/s
+    time : (n_fft,) s and velocity : (n_kept, n_fft) m/s
         Band-limited receiver velocity histories (inverse FFT of sum_i Y_i F_i
         with the mobilities set to zero outside the analysis range), over the
         whole zero-padded length so that the response after the last force
         sample is kept: ``sum(velocity**2) dt / duration`` equals the integral
-        of ``psd``.
-    mobility : (n_r, n_sleepers, n_f) m/s/N
-        The transfer mobilities used (sleeper -> receiver).
+        of ``psd``; only of the receivers ``velocity_receivers`` (row j is
+        receiver ``velocity_receivers[j]``; all of them for a few receivers).
+    mobility : (n_kept, n_sleepers, n_grid) m/s/N
+        The transfer mobilities used (sleeper -> receiver) of the same
+        receivers, on the frequencies the ground was evaluated at
+        (``mobility_frequency``); :meth:`sleeper_mobility` interpolates them to
+        ``frequency`` as the coupling does.
     sleeper_positions : (n_sleepers,) m
         Where the sleepers of ``mobility`` are: the pass-by's, or with force
         copies the copied block and its copies.
     inputs : dict
         What produced the result (ground description, ranges, reference, version).
+    mobility_frequency : (n_grid,) Hz
+        The frequencies of ``mobility`` (``frequency`` when the ground was
+        evaluated at every analysis frequency).
+    velocity_receivers : (n_kept,) int
+        The receivers of ``velocity`` and ``mobility``.
     """
 
     frequency: np.ndarray
@@ -811,6 +820,23 @@ class ReceiverResponse:
     mobility: np.ndarray
     sleeper_positions: np.ndarray
     inputs: dict
+    mobility_frequency: np.ndarray | None = None
+    velocity_receivers: np.ndarray | None = None
+
+    def sleeper_mobility(self, sleepers) -> np.ndarray:
+        """The mobility from sleeper ``sleepers[j]`` to kept receiver j on the
+        analysis grid ``frequency``, (n_kept, n_f) m/s/N: interpolated from
+        ``mobility_frequency`` in log-magnitude and phase, as the coupling does."""
+        sleepers = np.asarray(sleepers, dtype=int)
+        if sleepers.shape != (self.mobility.shape[0],):
+            raise ValueError(f"sleepers: shape {sleepers.shape}, need one sleeper index per kept "
+                             f"receiver ({self.mobility.shape[0]})")
+        y = self.mobility[np.arange(sleepers.size), sleepers]  # (n_kept, n_grid)
+        grid = self.frequency if self.mobility_frequency is None else self.mobility_frequency
+        if grid.size == self.frequency.size and np.array_equal(grid, self.frequency):
+            return y
+        alpha = (y / (1j * 2.0 * np.pi * grid)).T
+        return (1j * 2.0 * np.pi * self.frequency)[None, :] * _log_polar_interpolation(self.frequency, grid, alpha).T
 
     @property
     def overall_levels(self) -> np.ndarray:
@@ -945,16 +971,337 @@ def ground_mobilities(ground, f, sleeper_x, receivers, component: str = "zz",
         if cache:
             cache.put(key, alpha, cache.key_inputs(ground, f_eval, dx, dy, component, ground_options or {}))
     if grid is not None:
-        if np.any(alpha == 0):
-            raise ValueError("ground: a zero transfer receptance cannot be interpolated in "
-                             "log-magnitude; use frequency_step=0")
-        log_mag = np.log(np.abs(alpha))
-        phase = np.unwrap(np.angle(alpha), axis=0)
-        alpha = np.exp(_interp_columns(f, grid, log_mag) + 1j * _interp_columns(f, grid, phase))
+        alpha = _log_polar_interpolation(f, grid, alpha)
     Y = (1j * 2.0 * np.pi * f)[:, None] * alpha
     # Frequency-major in memory, as computed (no copy): the rank-1 sum reads it
     # fastest that way (see receiver_spectrum).
     return np.transpose(Y.reshape(f.size, pts.shape[0], xs.size), (1, 2, 0))
+
+
+# --------------------------------------------------------------------------
+# coupling in bounded memory: coarse-grid receptances, interpolated in the kernel
+# --------------------------------------------------------------------------
+
+#: Default working-memory budget of the coupling in :func:`receiver_response`, bytes.
+COUPLING_MEMORY_BUDGET = 2 * 1024**3
+#: Receivers coupled per block at most (larger blocks are no faster).
+COUPLING_RECEIVER_BLOCK = 64
+#: Up to this many receivers, :func:`receiver_response` keeps the velocity
+#: histories and mobilities of all of them by default (none above).
+DETAILED_RECEIVERS = 20
+#: Frequencies per ground call on a distance grid (they share its Bessel matrices).
+DISTANCE_CHUNK = 32
+#: Distance-grid points per wavelength of the slowest wave (4-point Lagrange
+#: interpolation of exp(-i k r): error about 0.023 (k h)^4, 0.05 % at 16).
+DISTANCE_POINTS_PER_WAVELENGTH = 16
+#: Largest distance-grid step relative to the distance (the near field, ~1/r).
+DISTANCE_RELATIVE_STEP = 0.05
+
+
+def memory_budget_bytes(value) -> int:
+    """A validated working-memory budget, bytes (an integer >= 1 MiB)."""
+    try:
+        ok = not isinstance(value, bool) and float(value) == int(value) and int(value) >= 1 << 20
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise ValueError(f"memory_budget = {value!r}: must be a whole number of bytes >= {1 << 20} (1 MiB)")
+    return int(value)
+
+
+def distance_grid(d_min: float, d_max: float, step: float) -> np.ndarray:
+    """Distances from ``d_min`` to (at least) ``d_max``, m, for interpolating a
+    field in distance: steps ``min(step, DISTANCE_RELATIVE_STEP * r)`` (graded
+    near the load, where the field varies like 1/r, uniform beyond), >= 4 points."""
+    d_min, d_max, step = float(d_min), float(d_max), float(step)
+    rel = DISTANCE_RELATIVE_STEP
+    r_switch = min(d_max, max(d_min, step / rel))
+    n_geo = int(np.ceil(np.log(r_switch / d_min) / np.log1p(rel) - 1e-12)) if r_switch > d_min else 0
+    geometric = d_min * (1.0 + rel) ** np.arange(n_geo + 1)
+    start = geometric[-1]
+    n_uni = int(np.ceil((d_max - start) / step - 1e-12)) if d_max > start else 0
+    nodes = np.concatenate([geometric, start + step * np.arange(1, n_uni + 1)])
+    if nodes.size < 4:
+        nodes = np.linspace(d_min, max(d_max, d_min + 3 * step), 4)
+    return nodes
+
+
+def _lagrange4(nodes: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """4-point Lagrange interpolation in distance: first stencil node j (shape of d)
+    and weights w (..., 4) of nodes j..j+3 (the two middle ones bracket d)."""
+    j = np.clip(np.searchsorted(nodes, d, side="right") - 2, 0, nodes.size - 4)
+    x = nodes[j[..., None] + np.arange(4)]
+    w = np.ones(d.shape + (4,))
+    for q in range(4):
+        for p in range(4):
+            if p != q:
+                w[..., q] *= (d - x[..., p]) / (x[..., q] - x[..., p])
+    return j, w
+
+
+class _PairReceptances:
+    """Coarse-grid receptances of every (receiver, sleeper) pair, stored whole
+    (any ground model: :func:`_evaluate_ground`)."""
+
+    bytes_per_element = 16  # the contiguous copy of a block
+
+    def __init__(self, alpha: np.ndarray, n_receivers: int, n_sleepers: int):
+        self.alpha = alpha.reshape(alpha.shape[0], n_receivers, n_sleepers)
+        self.n_receivers = n_receivers
+        self.nbytes = alpha.nbytes
+
+    def block(self, rows, g: slice) -> np.ndarray:
+        return np.ascontiguousarray(self.alpha[g, rows])
+
+
+class _DistanceReceptances:
+    """Coarse-grid receptances of an axisymmetric ground, which depend on the
+    sleeper-receiver distance only: computed at the distinct distances
+    (``exact``) or on distance grids per frequency chunk, and interpolated to
+    the pairs of a block of receivers when the kernel asks for them."""
+
+    bytes_per_element = 32  # the block and the interpolation's result before it is copied in
+
+    def __init__(self, distance: np.ndarray, chunks: list, alphas: list, exact_index=None):
+        self.distance = distance  # (n_r, n_s)
+        self.n_receivers = distance.shape[0]
+        self.chunks = chunks  # [(slice of the coarse grid, distance nodes)]
+        self.alphas = alphas  # [(n_chunk, n_nodes)]
+        self.exact_index = exact_index  # (n_r, n_s) node of each pair, or None
+        self.nbytes = sum(a.nbytes for a in alphas) + distance.nbytes * (2 if exact_index is not None else 1)
+
+    def block(self, rows, g: slice) -> np.ndarray:
+        d = self.distance[rows]
+        out = np.empty((g.stop - g.start,) + d.shape, dtype=complex)
+        from railvib import _core
+
+        for (sl, nodes), alpha in zip(self.chunks, self.alphas):
+            lo, hi = max(sl.start, g.start), min(sl.stop, g.stop)
+            if lo >= hi:
+                continue
+            a = alpha[lo - sl.start:hi - sl.start]
+            target = out[lo - g.start:hi - g.start]
+            if self.exact_index is not None:
+                np.take(a, self.exact_index[rows], axis=1, out=target, mode="clip")
+                continue
+            j, w = _lagrange4(nodes, d)
+            target[...] = _core.lagrange_interpolate_rows(
+                a, j.ravel().astype(np.int64), w.reshape(-1, 4)).reshape(target.shape)
+        return out
+
+
+class _DistanceBlock:
+    """One chunk of frequencies of an axisymmetric ground on distance nodes (picklable):
+    the given ``nodes``, or the distance grid for the chunk's highest frequency."""
+
+    def __init__(self, ground, options, nodes=None, d_range=None, step=None):
+        self.ground, self.options, self.nodes = ground, options, nodes
+        self.d_range, self.step = d_range, step
+
+    def nodes_for(self, f_block) -> np.ndarray:
+        if self.nodes is not None:
+            return self.nodes
+        return distance_grid(*self.d_range, self.step(float(np.max(f_block))))
+
+    def __call__(self, f_block):
+        return np.asarray(self.ground.surface_receptance(f_block, self.nodes_for(f_block), component="zz",
+                                                         **self.options))
+
+
+class _WavelengthStep:
+    """The automatic distance step for a frequency: the slowest wavelength / points per wavelength (picklable)."""
+
+    def __init__(self, slowest_speed: float):
+        self.slowest_speed = slowest_speed
+
+    def __call__(self, f_max: float) -> float:
+        return self.slowest_speed / (max(f_max, 1e-9) * DISTANCE_POINTS_PER_WAVELENGTH)
+
+
+class _FixedStep:
+    def __init__(self, step: float):
+        self.step = step
+
+    def __call__(self, f_max: float) -> float:
+        return self.step
+
+
+def _is_axisymmetric(ground, component: str) -> bool:
+    """Whether the ground's ``component`` depends on the distance only (``surface_receptance(f, r)``)."""
+    return component == "zz" and callable(getattr(ground, "surface_receptance", None))
+
+
+def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = "zz",
+                              ground_options: dict | None = None, frequency_step: float | None = None,
+                              distance_step: float | None = None, progress=None, executor=None,
+                              cache: GroundCache | None = None):
+    """The ground receptances of every sleeper-receiver pair on the coarse ground
+    frequency grid, as a source of blocks for the coupling kernel.
+
+    Returns ``(grid, source)``: ``grid`` the frequencies the ground was evaluated
+    at (:func:`ground_frequency_grid`; None: every analysis frequency ``f``) and
+    ``source.block(rows, g)`` the receptances (len(g), n_rows, n_sleepers), m/N,
+    of receivers ``rows`` at grid points ``g``.
+
+    For an axisymmetric ground (a ``surface_receptance(f, r)`` method and
+    component ``"zz"``, as :class:`railvib.ground.layered.LayeredHalfspace`),
+    the receptance depends on the distance r only: it is computed at the
+    distinct distances when there are few (``distance_step=0`` always: the
+    numbers of :func:`ground_mobilities`), and otherwise on a distance grid per
+    chunk of ``DISTANCE_CHUNK`` frequencies, step ``min(step,
+    DISTANCE_RELATIVE_STEP r)`` with ``step = distance_step`` or (None)
+    the slowest wavelength at the chunk's highest frequency over
+    ``DISTANCE_POINTS_PER_WAVELENGTH``, and interpolated to the pairs by
+    4-point Lagrange polynomials.  Any other ground is evaluated at every pair
+    (:func:`ground_mobilities`' evaluation) and stored whole.
+    """
+    f = v.frequencies("f", f)
+    xs = v.array("sleeper_x", sleeper_x)
+    pts = _receiver_points(receivers)
+    options = ground_options or {}
+    dx = pts[:, None, 0] - xs[None, :]
+    dy = np.broadcast_to(pts[:, None, 1], dx.shape)
+    distance = np.hypot(dx, dy)
+    grid = ground_frequency_grid(f, float(np.max(distance)), getattr(ground, "slowest_wave_speed", None),
+                                 frequency_step)
+    f_eval = f if grid is None else grid
+    if distance_step is not None:
+        distance_step = v.non_negative("ground_distance_step", distance_step)
+    if not _is_axisymmetric(ground, component):
+        dxr, dyr = dx.ravel(), np.ascontiguousarray(dy).ravel()
+        key = cache.key(ground, f_eval, dxr, dyr, component, options) if cache else None
+        alpha = cache.get(key, shape=(f_eval.size, dxr.size)) if cache else None
+        if alpha is None:
+            alpha = _evaluate_ground(ground, f_eval, dxr, dyr, component, options, executor, progress)
+            if cache:
+                cache.put(key, alpha, cache.key_inputs(ground, f_eval, dxr, dyr, component, options))
+        return grid, _PairReceptances(alpha, pts.shape[0], xs.size)
+    unique, inverse = np.unique(distance, return_inverse=True)
+    slowest = getattr(ground, "slowest_wave_speed", None)
+    step = (_FixedStep(distance_step) if distance_step else
+            _WavelengthStep(slowest) if slowest else None)
+    d_range = (float(unique[0]), float(unique[-1]))
+    exact = (distance_step == 0.0 or step is None or
+             (distance_step is None and unique.size <= distance_grid(*d_range, step(f_eval[-1])).size))
+    if exact:
+        call = _DistanceBlock(ground, options, nodes=unique)
+        chunk = GROUND_CHUNK
+    else:
+        if unique[0] == 0.0:
+            raise ValueError("receivers: a receiver at a sleeper (distance 0) needs the exact distances "
+                             "(ground_distance_step=0) and a disc load")
+        call = _DistanceBlock(ground, options, d_range=d_range, step=step)
+        chunk = DISTANCE_CHUNK
+    slices = [slice(k0, min(k0 + chunk, f_eval.size)) for k0 in range(0, f_eval.size, chunk)]
+    nodes = [call.nodes_for(f_eval[sl]) for sl in slices]
+    sizes = np.array([(sl.stop - sl.start) * n.size for sl, n in zip(slices, nodes)])
+    key = None
+    if cache:
+        all_nodes = np.concatenate(nodes)
+        key = cache.key(ground, f_eval, all_nodes, sizes.astype(float), f"{component} at distances", options)
+    flat = cache.get(key, shape=(int(sizes.sum()),)) if cache else None
+    if flat is None:
+        results = (executor.map(call, [f_eval[sl] for sl in slices]) if executor is not None
+                   else map(call, (f_eval[sl] for sl in slices)))
+        alphas = []
+        for sl, n, block in zip(slices, nodes, results):
+            if block.shape != (sl.stop - sl.start, n.size):
+                raise ValueError(f"ground.surface_receptance returned shape {block.shape}, "
+                                 f"expected {(sl.stop - sl.start, n.size)}")
+            alphas.append(block)
+            if progress:
+                progress(sl.stop, f_eval.size)
+        if cache:
+            cache.put(key, np.concatenate([a.ravel() for a in alphas]),
+                      cache.key_inputs(ground, f_eval, all_nodes, sizes, f"{component} at distances", options))
+    else:
+        bounds = np.concatenate([[0], np.cumsum(sizes)])
+        alphas = [flat[b0:b1].reshape(sl.stop - sl.start, n.size)
+                  for b0, b1, sl, n in zip(bounds[:-1], bounds[1:], slices, nodes)]
+    source = _DistanceReceptances(distance, list(zip(slices, nodes)), alphas,
+                                  exact_index=inverse.reshape(distance.shape) if exact else None)
+    return grid, source
+
+
+def _interpolation_weights(f: np.ndarray, grid: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Coarse interval and fraction of each analysis frequency (as :func:`_interp_columns`);
+    every frequency its own grid point at fraction 0 when ``grid`` is None."""
+    if grid is None:
+        return np.arange(f.size, dtype=np.int64), np.zeros(f.size)
+    i = np.clip(np.searchsorted(grid, f) - 1, 0, grid.size - 2)
+    t = np.clip((f - grid[i]) / (grid[i + 1] - grid[i]), 0.0, 1.0)
+    return i.astype(np.int64), t
+
+
+def _coupling_blocks(n_r: int, n_s: int, n_g: int, n_f: int, per_element: int, fixed: int,
+                     budget: int) -> tuple[int, int]:
+    """Receivers and coarse frequencies per block of the coupling within ``budget`` bytes."""
+    avail = budget - fixed
+    minimum = 2 * n_s * per_element + n_f * 16
+    if avail < minimum:
+        raise ValueError(f"memory_budget = {budget!r}: the coupling needs at least {fixed + minimum} bytes "
+                         f"({fixed} for the force spectra and the ground's receptances, {minimum} for "
+                         "one receiver's block)")
+    rb = int(min(n_r, COUPLING_RECEIVER_BLOCK, max(1, avail // (n_g * n_s * per_element + n_f * 16))))
+    n_gb = int(min(n_g, max(2, (avail - rb * n_f * 16) // (rb * n_s * per_element))))
+    return rb, n_gb
+
+
+def coupled_psd(F, f, grid, source, T: float, keep=(), memory_budget: int = COUPLING_MEMORY_BUDGET):
+    """Receiver PSD ``|sum_i Y_i F_i|^2 / T`` with the ground on its coarse grid.
+
+    The mobilities ``Y = i omega alpha`` are interpolated from ``grid`` to the
+    analysis frequencies ``f`` inside the kernel (``railvib._core``), linearly
+    in log-magnitude and unwrapped phase as :func:`ground_mobilities`, in blocks
+    of receivers and coarse frequencies sized so that the working memory (the
+    receptances of a block, one temporary, the block's spectra; plus the force
+    spectra and the ground's receptances held by ``source``) stays within
+    ``memory_budget`` bytes.  Nothing of size receivers x sleepers x analysis
+    frequencies is stored.
+
+    ``F`` (N, n_f) force spectra; ``source`` from :func:`coarse_ground_receptances`;
+    ``keep`` receiver indices whose spectra V are returned too.
+    Returns ``psd`` (n_r, n_f), (m/s)^2/Hz, and ``V`` (len(keep), n_f), m/s/Hz.
+    """
+    from railvib import _core
+
+    budget = memory_budget_bytes(memory_budget)
+    n_s, n_f = F.shape
+    n_r = source.n_receivers
+    Fk = np.ascontiguousarray(F.T)  # (n_f, N): the sleepers of a frequency contiguous
+    interval, fraction = _interpolation_weights(f, grid)
+    n_g = f.size if grid is None else grid.size
+    n_int = max(1, n_g - 1)
+    rb, n_gb = _coupling_blocks(n_r, n_s, n_g, n_f, source.bytes_per_element, 2 * Fk.nbytes + source.nbytes,
+                                budget)
+    iw = 1j * 2.0 * np.pi * f
+    psd = np.empty((n_r, n_f))
+    keep = np.asarray(keep, dtype=int)
+    V_keep = np.empty((keep.size, n_f), dtype=complex)
+    # coarse blocks: intervals i0..i1-1 use grid points i0..i1 (one shared with the next block)
+    starts = list(range(0, n_int, max(1, n_gb - 1)))
+    k_bounds = np.searchsorted(interval, starts + [n_int if grid is not None else n_g])
+    for r0 in range(0, n_r, rb):
+        rows = slice(r0, min(r0 + rb, n_r))
+        for b, i0 in enumerate(starts):
+            k0, k1 = int(k_bounds[b]), int(k_bounds[b + 1])
+            if b == len(starts) - 1:
+                k1 = n_f
+            if k1 <= k0:
+                continue
+            i1 = min(n_g, int(interval[k1 - 1]) + 2)
+            alpha = source.block(rows, slice(i0, i1))
+            if grid is not None and np.any(alpha == 0):
+                raise ValueError("ground: a zero transfer receptance cannot be interpolated in "
+                                 "log-magnitude; use ground_frequency_step=0")
+            with np.errstate(over="ignore", invalid="ignore"):
+                V = _core.interpolated_rank1_sum(alpha, interval[k0:k1] - i0, fraction[k0:k1], Fk[k0:k1])
+                V *= iw[k0:k1]
+                psd[rows, k0:k1] = (V.real**2 + V.imag**2) / T
+            sel = (keep >= rows.start) & (keep < rows.stop)
+            if sel.any():
+                V_keep[sel, k0:k1] = V[keep[sel] - rows.start]
+    return psd, V_keep
 
 
 class GroundCache:
@@ -1148,6 +1495,17 @@ class _GroundBlock:
                                                           component=self.component, **self.options))
 
 
+def _log_polar_interpolation(f: np.ndarray, grid: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Receptances ``alpha`` (n_grid, m) on ``grid`` interpolated to ``f`` (n_f, m),
+    linearly in log-magnitude and unwrapped phase (thesis ch. 2.3.2)."""
+    if np.any(alpha == 0):
+        raise ValueError("ground: a zero transfer receptance cannot be interpolated in "
+                         "log-magnitude; use frequency_step=0")
+    log_mag = np.log(np.abs(alpha))
+    phase = np.unwrap(np.angle(alpha), axis=0)
+    return np.exp(_interp_columns(f, grid, log_mag) + 1j * _interp_columns(f, grid, phase))
+
+
 def _interp_columns(x_new: np.ndarray, x: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Linear interpolation of each column of ``values`` (n_x, m) from ``x`` to ``x_new``."""
     i = np.clip(np.searchsorted(x, x_new) - 1, 0, x.size - 2)
@@ -1177,7 +1535,9 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
                       ground_options: dict | None = None, ground_frequency_step: float | None = None,
                       progress=None, executor=None,
                       cache: GroundCache | None = None,
-                      force_copies_before: int = 0, force_copies_after: int = 0) -> ReceiverResponse:
+                      force_copies_before: int = 0, force_copies_after: int = 0,
+                      ground_distance_step: float | None = None, velocity_receivers=None,
+                      memory_budget: int = COUPLING_MEMORY_BUDGET) -> ReceiverResponse:
     """Receiver vibration from a pass-by: sleeper forces x ground mobilities (thesis ch. 2.3).
 
     Parameters
@@ -1226,6 +1586,23 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
         the pass-by has no such attribute; an error when none is valid), and
         only the block and its copies load the ground.  Needs the speed.
         Default 0 and 0: the simulated sleepers as they are.
+    ground_distance_step : float, optional
+        For an axisymmetric ground (the layered half-space), the step of the
+        distance grid its receptances are computed on and interpolated from,
+        m (:func:`coarse_ground_receptances`): None automatic (the distinct
+        distances when there are fewer of them than grid points, as for a few
+        receivers), 0 always the distinct distances, > 0 a grid of that step.
+    velocity_receivers : sequence of int, optional
+        Indices of the receivers whose velocity histories and mobilities are
+        kept (``velocity``, ``mobility``; they cost n_fft resp. n_sleepers x
+        n_grid values per receiver).  Default: all receivers when there are at
+        most ``DETAILED_RECEIVERS``, none for more (a vibration map); ``[]`` none.
+    memory_budget : int
+        Working memory of the coupling, bytes (default 2 GiB,
+        :func:`coupled_psd`): the mobilities stay on the ground's coarse
+        frequency grid and are interpolated inside the kernel in blocks of
+        receivers and frequencies, so the coupling's memory does not grow
+        with the number of receivers beyond the results (the PSD, n_r x n_f).
 
     The receiver PSD is the rank-1 form |sum_i F_i Y_i|^2 / T (exact for one
     realisation, :func:`receiver_psd`), averaged over the record length T.
@@ -1247,6 +1624,8 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
         time, forces, sleeper_x = replicate_sleeper_forces(time, forces, sleeper_x, speed, copies_after=copies[1],
                                                            copies_before=copies[0], block=block)
     pts = _receiver_points(receivers)
+    keep = _velocity_receivers(velocity_receivers, pts.shape[0])
+    memory_budget = memory_budget_bytes(memory_budget)
     bands = spectra.third_octave_bands(fmin, fmax)
     T = record_duration(time)
     simulated = T  # before any zero padding
@@ -1262,6 +1641,7 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     if n_fft is None:
         n_fft = 1 << int(np.ceil(np.log2(2 * time.size)))
     f_all, F_all = force_spectra(time, forces, n_fft=n_fft)
+    n_f_all = f_all.size
     if bands.upper[-1] > f_all[-1]:
         raise ValueError(f"fmax = {fmax!r}: the top band reaches {bands.upper[-1]:.1f} Hz, above the "
                          f"Nyquist frequency {f_all[-1]:.1f} Hz of the pass-by time step")
@@ -1269,25 +1649,32 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     if sel.size < 2:
         raise ValueError(f"passby.time: record too short ({T} s) to resolve {fmin}-{fmax} Hz")
     f = f_all[sel]
+    F = F_all[:, sel]
+    del F_all, f_all  # the whole spectrum is large (n_sleepers x n_fft / 2)
     # Before the (long) ground evaluation: every band needs a spectral line.
     require_band_frequencies(f, bands)
-    Y = ground_mobilities(ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
-                          frequency_step=ground_frequency_step, progress=progress, executor=executor,
-                          cache=cache)
+    grid, source = coarse_ground_receptances(
+        ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
+        frequency_step=ground_frequency_step, distance_step=ground_distance_step, progress=progress,
+        executor=executor, cache=cache)
     # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
-    # S_ww = |V|^2 / T, as receiver_psd(method="rank1").
-    V = receiver_spectrum(F_all[:, sel], Y)
-    with np.errstate(over="ignore"):
-        psd = (V.real**2 + V.imag**2) / T
-    _finite_result(psd, "receiver_response: velocity PSD", cause=_overflow_cause(F=F_all[:, sel], Y=Y, T=T))
+    # S_ww = |V|^2 / T, as receiver_psd(method="rank1"), the mobilities
+    # interpolated from the ground's grid inside the kernel.
+    psd, V = coupled_psd(F, f, grid, source, T, keep=keep, memory_budget=memory_budget)
+    _finite_result(psd, "receiver_response: velocity PSD", inputs=[("passby.sleeper_force", forces)],
+                   cause=_overflow_cause(F=F, T=T))
     levels = _finite_levels(band_velocity_levels(f, psd, bands, reference), bands)
+    f_grid = f if grid is None else grid
+    Y = (1j * 2.0 * np.pi * f_grid)[:, None, None] * source.block(keep, slice(0, f_grid.size))
+    Y = np.transpose(Y, (1, 2, 0))  # (n_kept, n_sleepers, n_grid), frequency-major in memory
     # Band-limited velocity history (mobilities zero outside the analysis
     # range) over the whole padded length: the response outlasts the forces
     # (propagation, ringing), so nothing of the energy is cut off.
-    V_full = np.zeros((pts.shape[0], f_all.size), dtype=complex)
+    V_full = np.zeros((keep.size, n_f_all), dtype=complex)
     V_full[:, sel] = V
     with np.errstate(over="ignore", invalid="ignore"):
-        velocity = velocity_from_spectrum(V_full, n_fft, time[1] - time[0])
+        velocity = (velocity_from_spectrum(V_full, n_fft, time[1] - time[0]) if keep.size
+                    else np.zeros((0, n_fft)))
     _finite_result(velocity, "receiver_response: velocity history", axis_name="time sample",
                    cause=lambda: f"largest |V| = {np.max(np.abs(V)):.3g} m/s/Hz divided by dt = "
                                  f"{time[1] - time[0]!r} s exceeds the float64 range")
@@ -1306,11 +1693,26 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
     from railvib import __version__
 
     inputs = {"ground": repr(ground), "fmin": fmin, "fmax": fmax, "reference": reference,
-              "ground_frequency_step": ground_frequency_step,
+              "ground_frequency_step": ground_frequency_step, "ground_distance_step": ground_distance_step,
               "n_fft": int(n_fft), "component": component, "railvib_version": __version__,
               "force_copies_before": copies[0], "force_copies_after": copies[1],
               "loaded_sleepers": [float(sleeper_x[0]), float(sleeper_x[-1]), int(sleeper_x.size)]}
     return ReceiverResponse(frequency=f, receivers=pts, psd=psd, bands=bands, band_levels=levels,
                             band_levels_passage=passage, reference=reference, duration=T,
                             passage_time=t_v, time=time, velocity=velocity, mobility=Y,
-                            sleeper_positions=sleeper_x, inputs=inputs)
+                            sleeper_positions=sleeper_x, inputs=inputs, mobility_frequency=f_grid,
+                            velocity_receivers=keep)
+
+
+def _velocity_receivers(value, n_receivers: int) -> np.ndarray:
+    """Validated indices of the receivers whose histories are kept (see :func:`receiver_response`)."""
+    if value is None:
+        return np.arange(n_receivers) if n_receivers <= DETAILED_RECEIVERS else np.arange(0)
+    idx = np.asarray(value)
+    if idx.size == 0:
+        return np.arange(0)
+    if (idx.dtype.kind not in "iu" or idx.ndim != 1 or np.any(idx < 0) or np.any(idx >= n_receivers)
+            or np.unique(idx).size != idx.size):
+        raise ValueError(f"velocity_receivers = {v._short(idx)}: must be "
+                         f"distinct receiver indices from 0 to {n_receivers - 1}")
+    return idx.astype(int)

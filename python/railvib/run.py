@@ -294,15 +294,15 @@ def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str, bool]:
 WEIGHTED_OVERALL = {"wm": "ISO 2631-2:2003 buildings", "kb": "DIN 4150-2 KB"}
 
 
-def _summary(run: ScenarioRun) -> dict:
-    import railvib
-
-    r = run.response
-    levels, basis, passage = _judged_levels(run)
+def receiver_entries(r, criteria: dict, names, levels: np.ndarray, passage: bool) -> list:
+    """Per receiver of response ``r``: name, position, overall and weighted levels,
+    band of maximum and the criteria (:func:`evaluate_criteria`) with their
+    values and margins: the ``receivers`` of ``summary.json`` (``levels``: the
+    band levels judged, on the passage-time basis when ``passage``)."""
     weighted = {w: r.weighted_overall_levels(w, passage=passage) for w in WEIGHTED_OVERALL}
     acceleration = r.band_acceleration_levels(passage=passage)
     receivers = []
-    for i, name in enumerate(run.built.receiver_names):
+    for i, name in enumerate(names):
         with np.errstate(divide="ignore"):
             overall = 10 * np.log10(np.sum(10 ** (levels[i] / 10)))
             overall_acceleration = 10 * np.log10(np.sum(10 ** (acceleration[i] / 10)))
@@ -315,7 +315,7 @@ def _summary(run: ScenarioRun) -> dict:
             "maximum_band_level_db": float(np.max(levels[i])),
             "criteria": {},
         }
-        for cname, c in run.criteria.items():
+        for cname, c in criteria.items():
             item = {}
             if c.get("values") is not None:
                 item["value"] = c["values"][i]
@@ -327,6 +327,15 @@ def _summary(run: ScenarioRun) -> dict:
                 item["limit"] = c["limit"]
             entry["criteria"][cname] = item
         receivers.append(entry)
+    return receivers
+
+
+def _summary(run: ScenarioRun) -> dict:
+    import railvib
+
+    r = run.response
+    levels, basis, passage = _judged_levels(run)
+    receivers = receiver_entries(r, run.criteria, run.built.receiver_names, levels, passage)
     return {
         "generator": REPORT_GENERATOR,
         "scenario": run.scenario.name,
@@ -581,7 +590,7 @@ def _narrow_band(run: ScenarioRun, nearest: np.ndarray, spectra_grid: str) -> di
     r = run.response
     if spectra_grid == "bands":
         return None
-    mobility = r.mobility[np.arange(len(nearest)), nearest]
+    mobility = r.sleeper_mobility(nearest)
     if spectra_grid == "full":
         return {"frequency": r.frequency, "psd": r.psd, "mobility": mobility}
     idx = ground_grid_indices(run)
@@ -616,7 +625,7 @@ def _write_figures(run: ScenarioRun, tmp: Path, levels, basis: str, ref_label: s
     plots.save_figure(timedomain.plot_third_octave(run.passby, which="sleeper", index=[centre]),
                       tmp / "sleeper_force_bands.png", dpi=FIGURE_DPI)
     nearest = _nearest_sleepers(run)
-    fig = plots.mobility(r.frequency, {f"{n}: from sleeper at x = "
+    fig = plots.mobility(r.mobility_frequency, {f"{n}: from sleeper at x = "
                                        f"{r.sleeper_positions[k]:.2f} m": r.mobility[i, k]
                                        for i, (n, k) in enumerate(zip(names, nearest))},
                          title="Ground transfer mobility (vertical)")

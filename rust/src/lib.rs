@@ -18,6 +18,7 @@ pub mod twisted;
 pub mod vehicle;
 #[cfg(feature = "bem")] pub mod bem;
 pub mod fe25d;
+pub mod coupling;
 
 #[cfg(feature = "python")]
 pub mod py;

@@ -10,6 +10,7 @@ use pyo3::types::PyDict;
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
 mod fe25d;
+mod coupling;
 
 use crate::error::{PythonKind, RailvibError as CoreError};
 use crate::fe::DampingModel;
@@ -195,5 +196,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<timedomain::TimeDomainSimulation>()?;
     #[cfg(feature = "bem")] bem::register(m)?;
     fe25d::register(m)?;
+    coupling::register(m)?;
     Ok(())
 }

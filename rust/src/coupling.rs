@@ -1,0 +1,294 @@
+//! The rank-1 coupling of sleeper forces and ground receptances with the
+//! receptances interpolated in frequency on the fly (thesis eq. 2.24).
+//!
+//! The ground is evaluated on a coarse frequency grid g_0 < g_1 < ...; at a
+//! fine force frequency f_k in the interval [g_i, g_{i+1}] with fraction
+//! t_k = (f_k - g_i) / (g_{i+1} - g_i) the receptance is interpolated linearly
+//! in log-magnitude and unwrapped phase,
+//!
+//!     a(f_k) = exp((1 - t) ln a_i + t ln a_{i+1}) = a_i * exp(t * d_i),
+//!     d_i = Ln(a_{i+1} / a_i)     (principal branch: the unwrapped phase step),
+//!
+//! and the receiver spectrum is the sum over the sleepers s
+//!
+//!     V_r(f_k) = sum_s a_rs(f_k) F_s(f_k).
+//!
+//! On a uniform fine grid t_k grows by the same step delta within an interval,
+//! so a(f_{k+1}) = a(f_k) * exp(delta * d_i): two complex exponentials per
+//! (receiver, sleeper, interval) and one complex product per fine frequency,
+//! instead of an exponential per fine frequency.  Nothing of size
+//! receivers x sleepers x fine frequencies is ever stored.
+
+use num_complex::Complex64;
+use rayon::prelude::*;
+
+use crate::error::{RailvibError, Result};
+
+/// Receivers summed by one task (the forces of an interval stay in cache
+/// while they are reused for each of them).
+const RECEIVER_BLOCK: usize = 8;
+/// Relative deviation of a fraction step from the interval's first step above
+/// which the interpolation weight is evaluated afresh (a non-uniform fine grid).
+const STEP_TOLERANCE: f64 = 1e-12;
+
+/// Sizes of the coarse receptance array `alpha` (n_g x n_r x n_s, row-major).
+#[derive(Clone, Copy, Debug)]
+pub struct Shape {
+    pub n_grid: usize,
+    pub n_receivers: usize,
+    pub n_sleepers: usize,
+}
+
+/// `V[r, k] = sum_s a_rs(f_k) F[k, s]` (module doc), returned row-major (n_r x n_f).
+///
+/// `alpha`: coarse receptances (n_g x n_r x n_s); `interval[k]`: the i of fine
+/// frequency k (non-decreasing); `fraction[k]`: its t in [0, 1] (t = 0 uses
+/// a_i itself, so `fraction = 0` and `interval = k` is the plain sum on the
+/// coarse grid); `forces`: fine force spectra (n_f x n_s, frequency-major).
+pub fn interpolated_rank1(
+    alpha: &[Complex64],
+    shape: Shape,
+    interval: &[usize],
+    fraction: &[f64],
+    forces: &[Complex64],
+) -> Result<Vec<Complex64>> {
+    let Shape { n_grid, n_receivers, n_sleepers } = shape;
+    let n_f = interval.len();
+    check_inputs(alpha, shape, interval, fraction, forces)?;
+    let runs = interval_runs(interval);
+    let mut out = vec![Complex64::new(0.0, 0.0); n_receivers * n_f];
+    if n_f == 0 || n_receivers == 0 {
+        return Ok(out);
+    }
+    let (f_re, f_im): (Vec<f64>, Vec<f64>) = forces.iter().map(|c| (c.re, c.im)).unzip();
+    crate::parallel::install(|| {
+        out.par_chunks_mut(RECEIVER_BLOCK * n_f).enumerate().for_each(|(block, rows)| {
+            let r0 = block * RECEIVER_BLOCK;
+            let mut work = Work::new(n_sleepers);
+            for &(i, k0, k1) in &runs {
+                for (dr, row) in rows.chunks_mut(n_f).enumerate() {
+                    let r = r0 + dr;
+                    let a0 = &alpha[(i * n_receivers + r) * n_sleepers..][..n_sleepers];
+                    let a1 = (i + 1 < n_grid)
+                        .then(|| &alpha[((i + 1) * n_receivers + r) * n_sleepers..][..n_sleepers]);
+                    work.interval(a0, a1, &fraction[k0..k1], &f_re[k0 * n_sleepers..k1 * n_sleepers],
+                                  &f_im[k0 * n_sleepers..k1 * n_sleepers], &mut row[k0..k1]);
+                }
+            }
+        });
+    })?;
+    Ok(out)
+}
+
+fn check_inputs(alpha: &[Complex64], shape: Shape, interval: &[usize], fraction: &[f64],
+                forces: &[Complex64]) -> Result<()> {
+    let Shape { n_grid, n_receivers, n_sleepers } = shape;
+    let n_f = interval.len();
+    if alpha.len() != n_grid * n_receivers * n_sleepers {
+        return Err(RailvibError::invalid("alpha", alpha.len(), "must hold n_grid x n_receivers x n_sleepers values"));
+    }
+    if fraction.len() != n_f || forces.len() != n_f * n_sleepers {
+        return Err(RailvibError::invalid("fraction, forces", format!("{} and {} values", fraction.len(), forces.len()),
+                                         &format!("must hold n_f = {n_f} and n_f x n_sleepers values")));
+    }
+    for (k, (&i, &t)) in interval.iter().zip(fraction).enumerate() {
+        if i >= n_grid || (t != 0.0 && i + 1 >= n_grid) || !(0.0..=1.0).contains(&t) {
+            return Err(RailvibError::invalid(&format!("interval[{k}], fraction[{k}]"), format!("{i}, {t}"),
+                                             &format!("need 0 <= t <= 1 and an interval below {n_grid} (its upper end on the grid)")));
+        }
+        if k > 0 && i < interval[k - 1] {
+            return Err(RailvibError::invalid("interval", k, "must be non-decreasing"));
+        }
+    }
+    Ok(())
+}
+
+/// (i, k0, k1): the fine frequencies k0..k1 lie in coarse interval i.
+fn interval_runs(interval: &[usize]) -> Vec<(usize, usize, usize)> {
+    let mut runs = Vec::new();
+    let mut k0 = 0;
+    for k in 1..=interval.len() {
+        if k == interval.len() || interval[k] != interval[k0] {
+            runs.push((interval[k0], k0, k));
+            k0 = k;
+        }
+    }
+    runs
+}
+
+/// Per-task buffers: the interpolated receptances of one receiver at the
+/// current fine frequency (split into real and imaginary parts for the
+/// vectorised sum), their step factors and the log-ratios d.
+struct Work {
+    e_re: Vec<f64>,
+    e_im: Vec<f64>,
+    rho_re: Vec<f64>,
+    rho_im: Vec<f64>,
+    d: Vec<Complex64>,
+}
+
+impl Work {
+    fn new(n: usize) -> Self {
+        Work { e_re: vec![0.0; n], e_im: vec![0.0; n], rho_re: vec![0.0; n], rho_im: vec![0.0; n],
+               d: vec![Complex64::new(0.0, 0.0); n] }
+    }
+
+    /// The sums of one receiver over the fine frequencies of one interval.
+    fn interval(&mut self, a0: &[Complex64], a1: Option<&[Complex64]>, t: &[f64], f_re: &[f64], f_im: &[f64],
+                out: &mut [Complex64]) {
+        let n = a0.len();
+        let interpolate = t.iter().any(|&x| x != 0.0);
+        if let (true, Some(a1)) = (interpolate, a1) {
+            for s in 0..n {
+                self.d[s] = (a1[s] / a0[s]).ln();
+            }
+        }
+        let step = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
+        if interpolate && step != 0.0 {
+            for s in 0..n {
+                let rho = (self.d[s] * step).exp();
+                self.rho_re[s] = rho.re;
+                self.rho_im[s] = rho.im;
+            }
+        }
+        for (m, (&tk, o)) in t.iter().zip(out.iter_mut()).enumerate() {
+            let fresh = m == 0 || (tk - t[m - 1] - step).abs() > STEP_TOLERANCE * step.abs().max(1e-300);
+            if fresh {
+                self.set(a0, tk);
+            } else {
+                self.advance();
+            }
+            *o = self.dot(&f_re[m * n..(m + 1) * n], &f_im[m * n..(m + 1) * n]);
+        }
+    }
+
+    /// e = a0 exp(t d) (a0 itself at t = 0).
+    fn set(&mut self, a0: &[Complex64], t: f64) {
+        for (s, a) in a0.iter().enumerate() {
+            let e = if t == 0.0 { *a } else { *a * (self.d[s] * t).exp() };
+            self.e_re[s] = e.re;
+            self.e_im[s] = e.im;
+        }
+    }
+
+    /// e *= rho (the next fine frequency of a uniform grid).
+    fn advance(&mut self) {
+        for (((er, ei), rr), ri) in self.e_re.iter_mut().zip(self.e_im.iter_mut()).zip(&self.rho_re).zip(&self.rho_im) {
+            let re = *er * rr - *ei * ri;
+            *ei = *er * ri + *ei * rr;
+            *er = re;
+        }
+    }
+
+    /// sum_s e_s F_s, four partial sums so that the loop vectorises.
+    fn dot(&self, f_re: &[f64], f_im: &[f64]) -> Complex64 {
+        const L: usize = 4;
+        let (mut acc_re, mut acc_im) = ([0.0f64; L], [0.0f64; L]);
+        let n = self.e_re.len();
+        let full = n - n % L;
+        for j in (0..full).step_by(L) {
+            for l in 0..L {
+                let (er, ei, fr, fi) = (self.e_re[j + l], self.e_im[j + l], f_re[j + l], f_im[j + l]);
+                acc_re[l] += er * fr - ei * fi;
+                acc_im[l] += er * fi + ei * fr;
+            }
+        }
+        let mut re: f64 = acc_re.iter().sum();
+        let mut im: f64 = acc_im.iter().sum();
+        for j in full..n {
+            re += self.e_re[j] * f_re[j] - self.e_im[j] * f_im[j];
+            im += self.e_re[j] * f_im[j] + self.e_im[j] * f_re[j];
+        }
+        Complex64::new(re, im)
+    }
+}
+
+/// Values at the pair distances of fields tabulated on distance nodes, by
+/// 4-point Lagrange interpolation: `out[p, m] = sum_q w[m, q] table[p, j[m] + q]`
+/// for each row p of `table` (n_rows x n_nodes) and each pair m; returned
+/// row-major (n_rows x n_pairs).
+pub fn lagrange_rows(table: &[Complex64], n_nodes: usize, stencil: &[usize], weights: &[f64]) -> Result<Vec<Complex64>> {
+    let n_pairs = stencil.len();
+    if n_nodes < 4 || table.len() % n_nodes != 0 {
+        return Err(RailvibError::invalid("table", table.len(), &format!("must hold whole rows of n_nodes = {n_nodes} >= 4 values")));
+    }
+    if weights.len() != 4 * n_pairs {
+        return Err(RailvibError::invalid("weights", weights.len(), "must hold 4 weights per pair"));
+    }
+    if let Some((m, &j)) = stencil.iter().enumerate().find(|(_, &j)| j + 4 > n_nodes) {
+        return Err(RailvibError::invalid(&format!("stencil[{m}]"), j, &format!("must be at most n_nodes - 4 = {}", n_nodes - 4)));
+    }
+    let n_rows = table.len() / n_nodes;
+    let mut out = vec![Complex64::new(0.0, 0.0); n_rows * n_pairs];
+    if n_pairs == 0 {
+        return Ok(out);
+    }
+    crate::parallel::install(|| {
+        out.par_chunks_mut(n_pairs).zip(table.par_chunks(n_nodes)).for_each(|(row, t)| {
+            for ((o, &j), w) in row.iter_mut().zip(stencil).zip(weights.chunks_exact(4)) {
+                *o = t[j] * w[0] + t[j + 1] * w[1] + t[j + 2] * w[2] + t[j + 3] * w[3];
+            }
+        });
+    })?;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn c(re: f64, im: f64) -> Complex64 {
+        Complex64::new(re, im)
+    }
+
+    /// The recurrence equals the direct log-polar interpolation a_i exp(t d_i).
+    #[test]
+    fn recurrence_matches_direct_interpolation() {
+        let (n_g, n_r, n_s) = (4, 3, 5);
+        let alpha: Vec<Complex64> = (0..n_g * n_r * n_s)
+            .map(|j| c(1.0 + 0.3 * (j as f64 * 0.7).sin(), 0.8 * (j as f64 * 1.3).cos()))
+            .collect();
+        let fine: Vec<f64> = (0..27).map(|k| 0.11 * k as f64).collect(); // grid 0, 1, 2, 3
+        let interval: Vec<usize> = fine.iter().map(|&f| (f.floor() as usize).min(n_g - 2)).collect();
+        let fraction: Vec<f64> = fine.iter().zip(&interval).map(|(&f, &i)| f - i as f64).collect();
+        let forces: Vec<Complex64> = (0..fine.len() * n_s).map(|j| c((j as f64).cos(), (j as f64 * 0.5).sin())).collect();
+        let shape = Shape { n_grid: n_g, n_receivers: n_r, n_sleepers: n_s };
+        let v = interpolated_rank1(&alpha, shape, &interval, &fraction, &forces).unwrap();
+        for r in 0..n_r {
+            for k in 0..fine.len() {
+                let (i, t) = (interval[k], fraction[k]);
+                let want: Complex64 = (0..n_s)
+                    .map(|s| {
+                        let a0 = alpha[(i * n_r + r) * n_s + s];
+                        let a1 = alpha[((i + 1) * n_r + r) * n_s + s];
+                        a0 * ((a1 / a0).ln() * t).exp() * forces[k * n_s + s]
+                    })
+                    .sum();
+                assert!((v[r * fine.len() + k] - want).norm() < 1e-13 * want.norm().max(1.0), "r {r} k {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn lagrange_rows_reproduce_a_cubic() {
+        let nodes: Vec<f64> = (0..6).map(|j| 1.0 + 0.5 * j as f64 + 0.01 * (j * j) as f64).collect();
+        let cubic = |x: f64| c(x * x * x - 2.0 * x, 0.5 * x * x);
+        let table: Vec<Complex64> = nodes.iter().map(|&x| cubic(x)).chain(nodes.iter().map(|&x| cubic(x) * 2.0)).collect();
+        let x = 2.1;
+        let j = 1;
+        let w: Vec<f64> = (0..4)
+            .map(|q| (0..4).filter(|&p| p != q).map(|p| (x - nodes[j + p]) / (nodes[j + q] - nodes[j + p])).product())
+            .collect();
+        let out = lagrange_rows(&table, nodes.len(), &[j], &w).unwrap();
+        assert!((out[0] - cubic(x)).norm() < 1e-12 && (out[1] - cubic(x) * 2.0).norm() < 1e-12);
+        assert!(lagrange_rows(&table, nodes.len(), &[3], &w).is_err());
+    }
+
+    #[test]
+    fn bad_fraction_is_an_input_error() {
+        let shape = Shape { n_grid: 2, n_receivers: 1, n_sleepers: 1 };
+        let alpha = vec![c(1.0, 0.0); 2];
+        let err = interpolated_rank1(&alpha, shape, &[1], &[0.5], &[c(1.0, 0.0)]).unwrap_err();
+        assert!(err.to_string().contains("fraction"), "{err}");
+    }
+}

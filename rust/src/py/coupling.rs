@@ -1,0 +1,74 @@
+//! Bindings of the interpolating rank-1 coupling kernel (`railvib.hybrid`).
+
+use numpy::ndarray::Array2;
+use numpy::{Complex64, IntoPyArray, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use crate::coupling::{interpolated_rank1, lagrange_rows, Shape};
+use crate::error::RailvibError as CoreError;
+
+/// `V[r, k] = sum_s a_rs(f_k) forces[k, s]` with the receptances `alpha`
+/// (n_grid, n_receivers, n_sleepers) interpolated in log-magnitude and phase
+/// to fine frequency k of coarse interval `interval[k]` at fraction
+/// `fraction[k]` (see `railvib_core::coupling`).  Returns (n_receivers, n_f).
+#[pyfunction]
+fn interpolated_rank1_sum<'py>(
+    py: Python<'py>,
+    alpha: PyReadonlyArray3<'py, Complex64>,
+    interval: PyReadonlyArray1<'py, i64>,
+    fraction: PyReadonlyArray1<'py, f64>,
+    forces: PyReadonlyArray2<'py, Complex64>,
+) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+    super::guarded("interpolated_rank1_sum", || {
+        let dims = alpha.shape();
+        let shape = Shape { n_grid: dims[0], n_receivers: dims[1], n_sleepers: dims[2] };
+        if forces.shape()[1] != shape.n_sleepers {
+            return Err(CoreError::invalid("forces", format!("{:?}", forces.shape()),
+                                          "must be (n_f, n_sleepers) with the sleepers of alpha").into());
+        }
+        let interval: Vec<usize> = interval
+            .as_slice()?
+            .iter()
+            .map(|&i| usize::try_from(i).map_err(|_| CoreError::invalid("interval", i, "must be >= 0")))
+            .collect::<Result<_, _>>()?;
+        let alpha = alpha.as_slice()?;
+        let fraction = fraction.as_slice()?;
+        let forces = forces.as_slice()?;
+        let n_f = interval.len();
+        let v = py.detach(|| interpolated_rank1(alpha, shape, &interval, fraction, forces))?;
+        let v = Array2::from_shape_vec((shape.n_receivers, n_f), v)
+            .map_err(|e| CoreError::System(format!("output shape: {e}")))?;
+        Ok(v.into_pyarray(py))
+    })
+}
+
+/// Values at pair distances from a table on distance nodes (n_rows, n_nodes):
+/// `out[p, m] = sum_q weights[m, q] table[p, stencil[m] + q]`, (n_rows, n_pairs).
+#[pyfunction]
+fn lagrange_interpolate_rows<'py>(
+    py: Python<'py>,
+    table: PyReadonlyArray2<'py, Complex64>,
+    stencil: PyReadonlyArray1<'py, i64>,
+    weights: PyReadonlyArray2<'py, f64>,
+) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+    super::guarded("lagrange_interpolate_rows", || {
+        let (n_rows, n_nodes) = (table.shape()[0], table.shape()[1]);
+        let stencil: Vec<usize> = stencil
+            .as_slice()?
+            .iter()
+            .map(|&j| usize::try_from(j).map_err(|_| CoreError::invalid("stencil", j, "must be >= 0")))
+            .collect::<Result<_, _>>()?;
+        let (table, weights) = (table.as_slice()?, weights.as_slice()?);
+        let n_pairs = stencil.len();
+        let v = py.detach(|| lagrange_rows(table, n_nodes, &stencil, weights))?;
+        let v = Array2::from_shape_vec((n_rows, n_pairs), v)
+            .map_err(|e| CoreError::System(format!("output shape: {e}")))?;
+        Ok(v.into_pyarray(py))
+    })
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(interpolated_rank1_sum, m)?)?;
+    m.add_function(wrap_pyfunction!(lagrange_interpolate_rows, m)?)?;
+    Ok(())
+}
