@@ -83,7 +83,7 @@ def test_default_folder_has_no_histories_nor_fine_grid(lean):
     # The mobility at a grid frequency is the one used there.
     k = int(np.argmin(np.abs(r.frequency - f[10])))
     nearest = result_nearest(result)
-    np.testing.assert_allclose(mob[:, 10], r.mobility[np.arange(2), nearest, k])
+    np.testing.assert_allclose(mob[:, 10], r.sleeper_mobility(nearest)[:, k])
     rows = (out / "receiver_psd.csv").read_text().splitlines()
     assert len(rows) == 1 + f.size
 
