@@ -16,7 +16,8 @@ a BLAS zgemm (numpy matmul) of 1500 x 1500 complex matrices.
 
 Accuracy of the distance grid: at 12 frequencies over the band, the pair
 receptances interpolated from the grid against the direct evaluation at every
-pair distance of 40 receivers of the map, in dB and degrees (the band levels
+pair distance of 20 receivers of the map (relative to each receiver's largest
+pair receptance, and in dB for the pairs within 20 dB of it) (the band levels
 at the four built-in receivers against the plain run: tests/test_maps.py).
 
 Run: python3 benches/bench_maps.py [--nx 40] [--ny 40] [--workers 2]
@@ -82,26 +83,38 @@ def machine_figures() -> dict:
             "zgemm_gflop_per_s": round(8 * n**3 / gemm / 1e9, 2)}
 
 
-def cpu_seconds() -> float:
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+def cpu_seconds(who=resource.RUSAGE_SELF) -> float:
+    """CPU time (user + system), s, of this process (``RUSAGE_SELF``, all its
+    threads) or of its finished child processes (``RUSAGE_CHILDREN``)."""
+    use = resource.getrusage(who)
+    return use.ru_utime + use.ru_stime
 
 
 def distance_grid_error(ground, source, grid_f, receivers_idx, n_freq=12) -> dict:
-    """Interpolated vs direct pair receptances at ``n_freq`` grid frequencies."""
+    """Interpolated vs direct pair receptances at ``n_freq`` grid frequencies.
+
+    The error of each pair relative to the largest pair receptance of its
+    receiver at that frequency (the scale of the receiver's response: the
+    convention of ``hybrid.ground_frequency_grid``), and the error in dB of
+    the pairs within 20 dB of that largest one (far pairs at high frequencies
+    are damped by 100 dB and more: their own relative error is meaningless).
+    """
     picks = np.unique(np.linspace(0, grid_f.size - 1, n_freq).round().astype(int))
     d = source.distance[receivers_idx]
-    db, deg = [], []
+    rel, db = [], []
     for k in picks:
         a = source.block(receivers_idx, slice(k, k + 1))[0]
         direct = ground.surface_receptance([grid_f[k]], d.ravel())[0].reshape(d.shape)
-        ratio = a / direct
-        db.append(float(np.max(np.abs(20 * np.log10(np.abs(ratio))))))
-        deg.append(float(np.max(np.abs(np.degrees(np.angle(ratio))))))
+        scale = np.max(np.abs(direct), axis=1, keepdims=True)
+        rel.append(float(np.max(np.abs(a - direct) / scale)))
+        near = np.abs(direct) >= 0.1 * scale
+        db.append(float(np.max(np.abs(20 * np.log10(np.abs(a[near] / direct[near]))))))
     return {"frequencies_hz": [round(float(grid_f[k]), 2) for k in picks],
-            "max_abs_error_db": [round(x, 5) for x in db], "max_abs_error_degrees": [round(x, 4) for x in deg],
-            "max_abs_error_db_overall": round(max(db), 5)}
+            "max_error_relative_to_receivers_largest": [float(f"{x:.3g}") for x in rel],
+            "max_abs_error_db_pairs_within_20_db": [round(x, 5) for x in db],
+            "max_error_relative_overall": float(f"{max(rel):.3g}"),
+            "max_abs_error_db_overall": round(max(db), 5),
+            "receivers_checked": int(len(receivers_idx))}
 
 
 def main() -> None:
@@ -134,28 +147,30 @@ def main() -> None:
             ground_done.update(wall=time.perf_counter(), cpu=cpu_seconds())
 
     cache = hybrid.GroundCache()
-    w0, c0 = time.perf_counter(), cpu_seconds()
+    w0, c0, k0 = time.perf_counter(), cpu_seconds(), cpu_seconds(resource.RUSAGE_CHILDREN)
     with run._ground_executor(args.workers) as pool:
         vmap = maps.map_response(passby, built.ground, grid, fmin=a.fmin, fmax=a.fmax,
                                  reference=a.reference_velocity, train_length=built.train.length,
                                  speed=built.speed, duration=duration, executor=pool, progress=progress,
                                  cache=cache)
-    w1, c1 = time.perf_counter(), cpu_seconds()
+    # the workers' CPU time is known once they have exited (the end of the with block)
+    w1, c1, k1 = time.perf_counter(), cpu_seconds(), cpu_seconds(resource.RUSAGE_CHILDREN)
     _core.interpolated_rank1_sum = timer.inner
-    stages["ground"] = {"wall_s": ground_done["wall"] - w0, "cpu_s": ground_done["cpu"] - c0}
+    stages["ground"] = {"wall_s": ground_done["wall"] - w0,
+                        "cpu_s": ground_done["cpu"] - c0 + k1 - k0}
     stages["coupling_and_levels"] = {"wall_s": w1 - ground_done["wall"], "cpu_s": c1 - ground_done["cpu"]}
-    stages["map_total"] = {"wall_s": w1 - w0, "cpu_s": c1 - c0}
+    stages["map_total"] = {"wall_s": w1 - w0, "cpu_s": c1 - c0 + k1 - k0}
     r = vmap.response
     table = maps.map_table(vmap, a.criteria, passage=a.passage_normalisation, iso2631_axis=a.iso2631_axis,
                            iso2631_multiplying_factor=a.iso2631_multiplying_factor)
     peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024**2  # GB (ru_maxrss in kB)
     peak_kids = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024**2
 
-    # accuracy of the distance grid (direct evaluation at the pair distances of 40 receivers)
+    # accuracy of the distance grid (direct evaluation at the pair distances of 20 receivers)
     f = r.frequency
     gf, source = hybrid.coarse_ground_receptances(built.ground, f, r.sleeper_positions, r.receivers,
                                                   cache=cache)
-    pick = np.linspace(0, r.receivers.shape[0] - 1, 40).round().astype(int)
+    pick = np.linspace(0, r.receivers.shape[0] - 1, 20).round().astype(int)
     accuracy = (distance_grid_error(built.ground, source, gf, pick) if source.exact_index is None
                 else {"note": "exact distances (no grid)"})
     out = {

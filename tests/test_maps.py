@@ -270,3 +270,30 @@ def test_map_figures(cheap_run, tmp_path):
         maps.plot_map(vmap, "band", band=17.0)
     with pytest.raises(ValueError, match="quantity"):
         maps.plot_map(vmap, "loudness")
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore:passby.time")
+@pytest.mark.parametrize("name", scenario.builtin_scenario_names())
+def test_builtin_scenario_levels_unchanged_by_the_bounded_coupling(name):
+    # Each built-in scenario (shortened: 80 m of track, up to 31.5 Hz, its own
+    # receivers and ground) through receiver_response against the materialised
+    # path (ground_mobilities + receiver_spectrum on the fine grid): within 0.05 dB.
+    from railvib import spectra, timedomain
+
+    text = (scenario.builtin_scenario(name).to_toml().replace("track_length = 160.0", "track_length = 80.0")
+            .replace("x = 80.0", "x = 40.0").replace("fmax = 250.0", "fmax = 31.5")
+            .replace("dt = 0.0001", "dt = 0.0004"))
+    sc = scenario.load_scenario(text)
+    built = scenario.build(sc)
+    a = sc.analysis
+    passby = timedomain.simulate(**built.simulate_kwargs(), progress=False, max_frequency=a.fmax)
+    res = hybrid.receiver_response(passby, built.ground, built.receiver_xy, fmin=a.fmin, fmax=a.fmax)
+    n_fft = 1 << int(np.ceil(np.log2(2 * passby.time.size)))
+    f_all, F_all = hybrid.force_spectra(passby.time, passby.sleeper_force_total, n_fft=n_fft)
+    sel = (f_all >= res.bands.lower[0]) & (f_all <= res.bands.upper[-1])
+    Y = hybrid.ground_mobilities(built.ground, f_all[sel], passby.sleeper_positions, built.receiver_xy)
+    V = hybrid.receiver_spectrum(F_all[:, sel], Y)
+    ref = hybrid.band_velocity_levels(f_all[sel], np.abs(V) ** 2 / hybrid.record_duration(passby.time), res.bands,
+                                      spectra.VELOCITY_REF)
+    assert np.max(np.abs(res.band_levels - ref)) < 1e-6  # dB (the criterion: 0.05 dB)

@@ -990,7 +990,7 @@ COUPLING_RECEIVER_BLOCK = 64
 #: histories and mobilities of all of them by default (none above).
 DETAILED_RECEIVERS = 20
 #: Frequencies per ground call on a distance grid (they share its Bessel matrices).
-DISTANCE_CHUNK = 32
+DISTANCE_CHUNK = 64
 #: Distance-grid points per wavelength of the slowest wave (4-point Lagrange
 #: interpolation of exp(-i k r): error about 0.023 (k h)^4, 0.05 % at 16).
 DISTANCE_POINTS_PER_WAVELENGTH = 16
@@ -1175,6 +1175,7 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
             alpha = _evaluate_ground(ground, f_eval, dxr, dyr, component, options, executor, progress)
             if cache:
                 cache.put(key, alpha, cache.key_inputs(ground, f_eval, dxr, dyr, component, options))
+        _require_finite_ground(alpha, f_eval)
         return grid, _PairReceptances(alpha, pts.shape[0], xs.size)
     unique, inverse = np.unique(distance, return_inverse=True)
     slowest = getattr(ground, "slowest_wave_speed", None)
@@ -1218,9 +1219,21 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
         bounds = np.concatenate([[0], np.cumsum(sizes)])
         alphas = [flat[b0:b1].reshape(sl.stop - sl.start, n.size)
                   for b0, b1, sl, n in zip(bounds[:-1], bounds[1:], slices, nodes)]
+    for sl, a in zip(slices, alphas):
+        _require_finite_ground(a, f_eval[sl])
     source = _DistanceReceptances(distance, list(zip(slices, nodes)), alphas,
                                   exact_index=inverse.reshape(distance.shape) if exact else None)
     return grid, source
+
+
+def _require_finite_ground(alpha: np.ndarray, f: np.ndarray) -> None:
+    """ValueError when a ground model returned NaN or inf receptances (naming the frequencies)."""
+    bad = ~np.isfinite(alpha)
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1))
+        raise ValueError(f"ground: the transfer receptances hold NaN or inf at {rows.size} of {f.size} "
+                         f"frequencies ({_listed(f'{x:g} Hz' for x in f[rows])}); a ground model must "
+                         "return finite values")
 
 
 def _interpolation_weights(f: np.ndarray, grid: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

@@ -140,97 +140,106 @@ impl Work {
         let interpolate = t.iter().any(|&x| x != 0.0);
         if let (true, Some(a1)) = (interpolate, a1) {
             for s in 0..n {
-                self.d[s] = (a1[s] / a0[s]).ln();
+                self.d[s] = log_ratio(a1[s], a0[s]);
             }
         }
         let step = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
-        if interpolate && step != 0.0 {
+        let uniform = interpolate && step != 0.0;
+        if uniform {
             for s in 0..n {
-                let rho = (self.d[s] * step).exp();
+                let rho = exp_near_zero(self.d[s] * step);
                 self.rho_re[s] = rho.re;
                 self.rho_im[s] = rho.im;
             }
         }
+        let mut fresh = true;
         for (m, (&tk, o)) in t.iter().zip(out.iter_mut()).enumerate() {
-            let fresh = m == 0 || (tk - t[m - 1] - step).abs() > STEP_TOLERANCE * step.abs().max(1e-300);
+            // the recurrence holds while the fractions grow by `step`
+            if !uniform || (m > 0 && (tk - t[m - 1] - step).abs() > STEP_TOLERANCE * step.abs()) {
+                fresh = true;
+            }
             if fresh {
                 self.set(a0, tk);
-            } else {
-                self.advance();
             }
-            *o = self.dot(&f_re[m * n..(m + 1) * n], &f_im[m * n..(m + 1) * n]);
+            let (fr, fi) = (&f_re[m * n..(m + 1) * n], &f_im[m * n..(m + 1) * n]);
+            // the last fine frequency of the interval needs no next value
+            let advance = uniform && m + 1 < t.len();
+            *o = self.dot_and_advance(fr, fi, advance);
+            fresh = false;
         }
     }
 
     /// e = a0 exp(t d) (a0 itself at t = 0).
     fn set(&mut self, a0: &[Complex64], t: f64) {
         for (s, a) in a0.iter().enumerate() {
-            let e = if t == 0.0 { *a } else { *a * (self.d[s] * t).exp() };
+            let e = if t == 0.0 { *a } else { *a * exp_near_zero(self.d[s] * t) };
             self.e_re[s] = e.re;
             self.e_im[s] = e.im;
         }
     }
 
-    /// e *= rho (the next fine frequency of a uniform grid).
-    fn advance(&mut self) {
-        for (((er, ei), rr), ri) in self.e_re.iter_mut().zip(self.e_im.iter_mut()).zip(&self.rho_re).zip(&self.rho_im) {
-            let re = *er * rr - *ei * ri;
-            *ei = *er * ri + *ei * rr;
-            *er = re;
-        }
-    }
-
-    /// sum_s e_s F_s, four partial sums so that the loop vectorises.
-    fn dot(&self, f_re: &[f64], f_im: &[f64]) -> Complex64 {
+    /// sum_s e_s F_s (four partial sums, so that the loop vectorises), and
+    /// then (``advance``) e *= rho for the next fine frequency, in one pass.
+    fn dot_and_advance(&mut self, f_re: &[f64], f_im: &[f64], advance: bool) -> Complex64 {
         const L: usize = 4;
         let (mut acc_re, mut acc_im) = ([0.0f64; L], [0.0f64; L]);
         let n = self.e_re.len();
         let full = n - n % L;
+        let (e_re, e_im, rho_re, rho_im) = (&mut self.e_re[..n], &mut self.e_im[..n], &self.rho_re[..n], &self.rho_im[..n]);
+        let (f_re, f_im) = (&f_re[..n], &f_im[..n]);
         for j in (0..full).step_by(L) {
             for l in 0..L {
-                let (er, ei, fr, fi) = (self.e_re[j + l], self.e_im[j + l], f_re[j + l], f_im[j + l]);
+                let (er, ei, fr, fi) = (e_re[j + l], e_im[j + l], f_re[j + l], f_im[j + l]);
                 acc_re[l] += er * fr - ei * fi;
                 acc_im[l] += er * fi + ei * fr;
+                if advance {
+                    let (rr, ri) = (rho_re[j + l], rho_im[j + l]);
+                    e_re[j + l] = er * rr - ei * ri;
+                    e_im[j + l] = er * ri + ei * rr;
+                }
             }
         }
         let mut re: f64 = acc_re.iter().sum();
         let mut im: f64 = acc_im.iter().sum();
         for j in full..n {
-            re += self.e_re[j] * f_re[j] - self.e_im[j] * f_im[j];
-            im += self.e_re[j] * f_im[j] + self.e_im[j] * f_re[j];
+            let (er, ei) = (e_re[j], e_im[j]);
+            re += er * f_re[j] - ei * f_im[j];
+            im += er * f_im[j] + ei * f_re[j];
+            if advance {
+                e_re[j] = er * rho_re[j] - ei * rho_im[j];
+                e_im[j] = er * rho_im[j] + ei * rho_re[j];
+            }
         }
         Complex64::new(re, im)
     }
 }
 
-/// Values at the pair distances of fields tabulated on distance nodes, by
-/// 4-point Lagrange interpolation: `out[p, m] = sum_q w[m, q] table[p, j[m] + q]`
-/// for each row p of `table` (n_rows x n_nodes) and each pair m; returned
-/// row-major (n_rows x n_pairs).
-pub fn lagrange_rows(table: &[Complex64], n_nodes: usize, stencil: &[usize], weights: &[f64]) -> Result<Vec<Complex64>> {
-    let n_pairs = stencil.len();
-    if n_nodes < 4 || table.len() % n_nodes != 0 {
-        return Err(RailvibError::invalid("table", table.len(), &format!("must hold whole rows of n_nodes = {n_nodes} >= 4 values")));
+/// Ln(a1 / a0), principal branch: one logarithm and one arctangent, no
+/// complex division (ln|q| = ln(|a1|^2 / |a0|^2) / 2, arg q = arg(a1 conj(a0))).
+fn log_ratio(a1: Complex64, a0: Complex64) -> Complex64 {
+    let p = a1 * a0.conj();
+    Complex64::new(0.5 * (a1.norm_sqr() / a0.norm_sqr()).ln(), p.im.atan2(p.re))
+}
+
+/// 1 / k!, k = 0..=12.
+const INV_FACTORIAL: [f64; 13] = [
+    1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0, 1.0 / 40320.0,
+    1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
+];
+
+/// exp(z): the Taylor polynomial (Horner) for small |z| (the step factors
+/// of the fine grid are close to 1): degree 9 up to |z| = 1/8, 12 up to 1/4
+/// (truncation below 3e-16 relative), else the library exponential.
+fn exp_near_zero(z: Complex64) -> Complex64 {
+    let r2 = z.norm_sqr();
+    let degree = if r2 <= 0.015625 { 9 } else if r2 <= 0.0625 { 12 } else { return z.exp() };
+    let (mut re, mut im) = (INV_FACTORIAL[degree], 0.0);
+    for k in (0..degree).rev() {
+        let t = re * z.re - im * z.im + INV_FACTORIAL[k];
+        im = re * z.im + im * z.re;
+        re = t;
     }
-    if weights.len() != 4 * n_pairs {
-        return Err(RailvibError::invalid("weights", weights.len(), "must hold 4 weights per pair"));
-    }
-    if let Some((m, &j)) = stencil.iter().enumerate().find(|(_, &j)| j + 4 > n_nodes) {
-        return Err(RailvibError::invalid(&format!("stencil[{m}]"), j, &format!("must be at most n_nodes - 4 = {}", n_nodes - 4)));
-    }
-    let n_rows = table.len() / n_nodes;
-    let mut out = vec![Complex64::new(0.0, 0.0); n_rows * n_pairs];
-    if n_pairs == 0 {
-        return Ok(out);
-    }
-    crate::parallel::install(|| {
-        out.par_chunks_mut(n_pairs).zip(table.par_chunks(n_nodes)).for_each(|(row, t)| {
-            for ((o, &j), w) in row.iter_mut().zip(stencil).zip(weights.chunks_exact(4)) {
-                *o = t[j] * w[0] + t[j + 1] * w[1] + t[j + 2] * w[2] + t[j + 3] * w[3];
-            }
-        });
-    })?;
-    Ok(out)
+    Complex64::new(re, im)
 }
 
 #[cfg(test)]
@@ -267,6 +276,16 @@ mod tests {
                 assert!((v[r * fine.len() + k] - want).norm() < 1e-13 * want.norm().max(1.0), "r {r} k {k}");
             }
         }
+    }
+
+    #[test]
+    fn series_exponential_near_zero() {
+        for &(re, im) in &[(0.0, 0.0), (0.05, -0.1), (0.1, -0.2), (-0.17, 0.17), (0.0, 0.25), (0.3, 0.4), (-2.0, 3.0)] {
+            let z = c(re, im);
+            assert!((exp_near_zero(z) - z.exp()).norm() <= 1e-15 * z.exp().norm(), "{z}");
+        }
+        let (a1, a0) = (c(-0.3, -2.0), c(0.5, 0.1));
+        assert!((log_ratio(a1, a0) - (a1 / a0).ln()).norm() < 1e-15);
     }
 
     #[test]
