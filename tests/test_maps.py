@@ -278,7 +278,7 @@ def test_map_figures(cheap_run, tmp_path):
 def test_builtin_scenario_levels_unchanged_by_the_bounded_coupling(name):
     # Each built-in scenario (shortened: 80 m of track, up to 31.5 Hz, its own
     # receivers and ground) through receiver_response against the materialised
-    # path (ground_mobilities + receiver_spectrum on the fine grid): within 0.05 dB.
+    # path (ground_mobilities + receiver_spectrum on the fine grid).
     from railvib import spectra, timedomain
 
     text = (scenario.builtin_scenario(name).to_toml().replace("track_length = 160.0", "track_length = 80.0")
@@ -296,4 +296,7 @@ def test_builtin_scenario_levels_unchanged_by_the_bounded_coupling(name):
     V = hybrid.receiver_spectrum(F_all[:, sel], Y)
     ref = hybrid.band_velocity_levels(f_all[sel], np.abs(V) ** 2 / hybrid.record_duration(passby.time), res.bands,
                                       spectra.VELOCITY_REF)
-    assert np.max(np.abs(res.band_levels - ref)) < 1e-6  # dB (the criterion: 0.05 dB)
+    # dB (the criterion: 0.05 dB).  At 31.5 Hz the distance grid of the stiffer
+    # grounds has so few points that it replaces the distinct distances (about
+    # 0.002 dB off); at the scenarios' 250 Hz they keep the exact distances.
+    assert np.max(np.abs(res.band_levels - ref)) < 0.01

@@ -994,6 +994,9 @@ DISTANCE_CHUNK = 64
 #: Distance-grid points per wavelength of the slowest wave (4-point Lagrange
 #: interpolation of exp(-i k r): error about 0.023 (k h)^4, 0.05 % at 16).
 DISTANCE_POINTS_PER_WAVELENGTH = 16
+#: The distance grid replaces the distinct distances only when they are this
+#: many times more than its points (a few receivers keep the exact distances).
+DISTANCE_GRID_SAVING = 4
 #: Largest distance-grid step relative to the distance (the near field, ~1/r).
 DISTANCE_RELATIVE_STEP = 0.05
 
@@ -1146,8 +1149,9 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
     For an axisymmetric ground (a ``surface_receptance(f, r)`` method and
     component ``"zz"``, as :class:`railvib.ground.layered.LayeredHalfspace`),
     the receptance depends on the distance r only: it is computed at the
-    distinct distances when there are few (``distance_step=0`` always: the
-    numbers of :func:`ground_mobilities`), and otherwise on a distance grid per
+    distinct distances when there are few (fewer than ``DISTANCE_GRID_SAVING``
+    times the grid's points; ``distance_step=0`` always: the numbers of
+    :func:`ground_mobilities`), and otherwise on a distance grid per
     chunk of ``DISTANCE_CHUNK`` frequencies, step ``min(step,
     DISTANCE_RELATIVE_STEP r)`` with ``step = distance_step`` or (None)
     the slowest wavelength at the chunk's highest frequency over
@@ -1183,7 +1187,8 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
             _WavelengthStep(slowest) if slowest else None)
     d_range = (float(unique[0]), float(unique[-1]))
     exact = (distance_step == 0.0 or step is None or
-             (distance_step is None and unique.size <= distance_grid(*d_range, step(f_eval[-1])).size))
+             (distance_step is None and
+              unique.size <= DISTANCE_GRID_SAVING * distance_grid(*d_range, step(f_eval[-1])).size))
     if exact:
         call = _DistanceBlock(ground, options, nodes=unique)
         chunk = GROUND_CHUNK
@@ -1603,8 +1608,8 @@ def receiver_response(passby, ground, receivers, *, fmin: float = 1.0, fmax: flo
         For an axisymmetric ground (the layered half-space), the step of the
         distance grid its receptances are computed on and interpolated from,
         m (:func:`coarse_ground_receptances`): None automatic (the distinct
-        distances when there are fewer of them than grid points, as for a few
-        receivers), 0 always the distinct distances, > 0 a grid of that step.
+        distances unless there are many times more of them than grid points,
+        as for thousands of receivers), 0 always the distinct distances, > 0 a grid of that step.
     velocity_receivers : sequence of int, optional
         Indices of the receivers whose velocity histories and mobilities are
         kept (``velocity``, ``mobility``; they cost n_fft resp. n_sleepers x

@@ -242,6 +242,36 @@ fn exp_near_zero(z: Complex64) -> Complex64 {
     Complex64::new(re, im)
 }
 
+/// Values at the pair distances of fields tabulated on distance nodes, by
+/// 4-point Lagrange interpolation: `out[p, m] = sum_q w[m, q] table[p, j[m] + q]`
+/// for each row p of `table` (n_rows x n_nodes) and each pair m; returned
+/// row-major (n_rows x n_pairs).
+pub fn lagrange_rows(table: &[Complex64], n_nodes: usize, stencil: &[usize], weights: &[f64]) -> Result<Vec<Complex64>> {
+    let n_pairs = stencil.len();
+    if n_nodes < 4 || table.len() % n_nodes != 0 {
+        return Err(RailvibError::invalid("table", table.len(), &format!("must hold whole rows of n_nodes = {n_nodes} >= 4 values")));
+    }
+    if weights.len() != 4 * n_pairs {
+        return Err(RailvibError::invalid("weights", weights.len(), "must hold 4 weights per pair"));
+    }
+    if let Some((m, &j)) = stencil.iter().enumerate().find(|(_, &j)| j + 4 > n_nodes) {
+        return Err(RailvibError::invalid(&format!("stencil[{m}]"), j, &format!("must be at most n_nodes - 4 = {}", n_nodes - 4)));
+    }
+    let n_rows = table.len() / n_nodes;
+    let mut out = vec![Complex64::new(0.0, 0.0); n_rows * n_pairs];
+    if n_pairs == 0 {
+        return Ok(out);
+    }
+    crate::parallel::install(|| {
+        out.par_chunks_mut(n_pairs).zip(table.par_chunks(n_nodes)).for_each(|(row, t)| {
+            for ((o, &j), w) in row.iter_mut().zip(stencil).zip(weights.chunks_exact(4)) {
+                *o = t[j] * w[0] + t[j + 1] * w[1] + t[j + 2] * w[2] + t[j + 3] * w[3];
+            }
+        });
+    })?;
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
