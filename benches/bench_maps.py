@@ -97,7 +97,10 @@ def distance_grid_error(ground, source, grid_f, receivers_idx, n_freq=12) -> dic
     receiver at that frequency (the scale of the receiver's response: the
     convention of ``hybrid.ground_frequency_grid``), and the error in dB of
     the pairs within 20 dB of that largest one (far pairs at high frequencies
-    are damped by 100 dB and more: their own relative error is meaningless).
+    are damped by 100 dB and more: their own relative error is meaningless),
+    over the receivers within 80 dB of the largest response at that frequency
+    (further ones are at the layered model's numerical floor, about 1e-15 of
+    the near field, in the direct evaluation as much as on the grid).
     """
     picks = np.unique(np.linspace(0, grid_f.size - 1, n_freq).round().astype(int))
     d = source.distance[receivers_idx]
@@ -106,8 +109,11 @@ def distance_grid_error(ground, source, grid_f, receivers_idx, n_freq=12) -> dic
         a = source.block(receivers_idx, slice(k, k + 1))[0]
         direct = ground.surface_receptance([grid_f[k]], d.ravel())[0].reshape(d.shape)
         scale = np.max(np.abs(direct), axis=1, keepdims=True)
-        rel.append(float(np.max(np.abs(a - direct) / scale)))
-        near = np.abs(direct) >= 0.1 * scale
+        # receivers whose response lies 80 dB and more below the largest one are
+        # at the ground model's numerical floor (direct and grid values alike)
+        ok = (scale >= 1e-4 * np.max(scale))[:, 0]
+        rel.append(float(np.max(np.abs(a - direct)[ok] / scale[ok])))
+        near = (np.abs(direct) >= 0.1 * scale) & ok[:, None]
         db.append(float(np.max(np.abs(20 * np.log10(np.abs(a[near] / direct[near]))))))
     return {"frequencies_hz": [round(float(grid_f[k]), 2) for k in picks],
             "max_error_relative_to_receivers_largest": [float(f"{x:.3g}") for x in rel],
