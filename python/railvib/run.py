@@ -137,6 +137,11 @@ def evaluate_criteria(response: hybrid.ReceiverResponse, names, *, passage: bool
                 aw = aw * np.sqrt(r.duration / r.passage_time)
             out[name] = {"description": f"ISO 2631-2:2003 Wm-weighted r.m.s. acceleration {basis}, m/s^2",
                          "values": aw}
+        elif name in ("din4150", "vdv") and (r.velocity_receivers is not None
+                                             and r.velocity_receivers.size != r.receivers.shape[0]):
+            raise ValueError(f"criteria: {name!r} is judged on the velocity histories, but the response "
+                             f"keeps them for {r.velocity_receivers.size} of its {r.receivers.shape[0]} "
+                             "receivers; pass velocity_receivers with every receiver to receiver_response")
         elif name == "din4150":
             kb = np.array([float(np.max(crit.kb_fmax(r.time, vel))) for vel in r.velocity])
             out[name] = {"description": "DIN 4150-2 KB_Fmax (tau = 0.125 s) of the velocity history, m/s",
@@ -282,7 +287,8 @@ def _ground_grid_caveat(built, response: hybrid.ReceiverResponse) -> str | None:
 def coupling_options(scenario, built, passby) -> dict:
     """The keyword arguments of :func:`railvib.hybrid.receiver_response` for a scenario's
     pass-by (analysis range, dB reference, passage time, record length, loaded disc,
-    force copies): what :func:`run_scenario` couples with, for the stages run alone."""
+    force copies, the receivers whose velocity histories are kept: all): what
+    :func:`run_scenario` couples with, for the stages run alone."""
     a = scenario.analysis
     duration = a.record_duration
     if duration is not None and duration < hybrid.copied_record_duration(
@@ -291,7 +297,10 @@ def coupling_options(scenario, built, passby) -> dict:
     return {"fmin": a.fmin, "fmax": a.fmax, "reference": a.reference_velocity,
             "train_length": built.train.length, "speed": built.speed, "duration": duration,
             "ground_options": {"load_radius": a.disc_radius} if a.disc_radius else None,
-            "force_copies_before": a.force_copies_before, "force_copies_after": a.force_copies_after}
+            "force_copies_before": a.force_copies_before, "force_copies_after": a.force_copies_after,
+            # every receiver of a scenario keeps its velocity history (the report and the
+            # history criteria use them; a scenario lists its receivers one by one)
+            "velocity_receivers": np.arange(len(built.receiver_xy))}
 
 
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,

@@ -19,6 +19,7 @@ pub mod vehicle;
 #[cfg(feature = "bem")] pub mod bem;
 #[cfg(feature = "bem")] pub mod febe;
 pub mod fe25d;
+pub mod coupling;
 
 #[cfg(feature = "python")]
 pub mod py;

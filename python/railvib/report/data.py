@@ -30,18 +30,16 @@ def _judged_levels(run: ScenarioRun) -> tuple[np.ndarray, str, bool]:
 WEIGHTED_OVERALL = {"wm": "ISO 2631-2:2003 buildings", "kb": "DIN 4150-2 KB"}
 
 
-def _summary(run: ScenarioRun) -> dict:
-    """The content of ``summary.json``: per receiver the overall levels and the
-    criteria, the basis of the levels, the warnings and caveats of the run, what
-    the ground cache said, the stage timings and the scenario as TOML."""
-    import railvib
-
-    r = run.response
-    levels, basis, passage = _judged_levels(run)
+def receiver_entries(r, criteria: dict, names, levels: np.ndarray, passage: bool) -> list:
+    """Per receiver of response ``r``: name, position, overall and weighted levels,
+    band of maximum and the criteria (:func:`railvib.run.evaluate_criteria`) with
+    their values and margins: the ``receivers`` of ``summary.json`` (``levels``:
+    the band levels judged, on the passage-time basis when ``passage``); the rows
+    of a vibration map's table too (:func:`railvib.maps.map_table`)."""
     weighted = {w: r.weighted_overall_levels(w, passage=passage) for w in WEIGHTED_OVERALL}
     acceleration = r.band_acceleration_levels(passage=passage)
     receivers = []
-    for i, name in enumerate(run.built.receiver_names):
+    for i, name in enumerate(names):
         with np.errstate(divide="ignore"):
             overall = spectra.energy_sum_db(levels[i])
             overall_acceleration = spectra.energy_sum_db(acceleration[i])
@@ -54,7 +52,7 @@ def _summary(run: ScenarioRun) -> dict:
             "maximum_band_level_db": float(np.max(levels[i])),
             "criteria": {},
         }
-        for cname, c in run.criteria.items():
+        for cname, c in criteria.items():
             item = {}
             if c.get("values") is not None:
                 item["value"] = c["values"][i]
@@ -66,6 +64,18 @@ def _summary(run: ScenarioRun) -> dict:
                 item["limit"] = c["limit"]
             entry["criteria"][cname] = item
         receivers.append(entry)
+    return receivers
+
+
+def _summary(run: ScenarioRun) -> dict:
+    """The content of ``summary.json``: per receiver the overall levels and the
+    criteria, the basis of the levels, the warnings and caveats of the run, what
+    the ground cache said, the stage timings and the scenario as TOML."""
+    import railvib
+
+    r = run.response
+    levels, basis, passage = _judged_levels(run)
+    receivers = receiver_entries(r, run.criteria, run.built.receiver_names, levels, passage)
     return {
         "generator": REPORT_GENERATOR,
         "scenario": run.scenario.name,
@@ -253,7 +263,7 @@ def _narrow_band(run: ScenarioRun, nearest: np.ndarray, spectra_grid: str) -> di
     r = run.response
     if spectra_grid == "bands":
         return None
-    mobility = r.mobility[np.arange(len(nearest)), nearest]
+    mobility = r.sleeper_mobility(nearest)
     if spectra_grid == "full":
         return {"frequency": r.frequency, "psd": r.psd, "mobility": mobility}
     idx = ground_grid_indices(run)

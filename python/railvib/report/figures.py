@@ -169,7 +169,8 @@ def ground_mobility_figure(run):
     curves = {f"{receiver_label(n, x, y)}, from the sleeper at x = {r.sleeper_positions[k]:.2f} m":
               r.mobility[i, k]
               for i, (n, (x, y), k) in enumerate(zip(run.built.receiver_names, r.receivers, nearest))}
-    return plots.frequency_response(r.frequency, curves, quantity="vertical transfer mobility",
+    grid = r.frequency if r.mobility_frequency is None else r.mobility_frequency
+    return plots.frequency_response(grid, curves, quantity="vertical transfer mobility",
                                     unit="m/s/N", phase=False,
                                     title=f"Ground transfer mobility ({run.scenario.ground.model} model)")
 

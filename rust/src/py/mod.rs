@@ -12,6 +12,7 @@ pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
 #[cfg(feature = "bem")] mod febe;
 mod fe25d;
+mod coupling;
 
 use crate::error::{PythonKind, RailvibError as CoreError};
 use crate::fe::DampingModel;
@@ -214,5 +215,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     #[cfg(feature = "bem")] bem::register(m)?;
     #[cfg(feature = "bem")] febe::register(m)?;
     fe25d::register(m)?;
+    coupling::register(m)?;
     Ok(())
 }
