@@ -17,6 +17,8 @@ __all__ = [
     "bem25d_solve",
     "bem25d_lu_benchmark",
     "febe25d_solve",
+    "interpolated_rank1_sum",
+    "lagrange_interpolate_rows",
     "Fe25dModel",
 ]
 
@@ -73,6 +75,17 @@ def bem25d_solve(
     edge_wavenumbers: npt.NDArray[np.complex128] | None = None,
 ) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 def bem25d_lu_benchmark(n: int, repeats: int) -> float: ...
+def interpolated_rank1_sum(
+    alpha: npt.NDArray[np.complex128],
+    interval: npt.NDArray[np.int64],
+    fraction: npt.NDArray[np.float64],
+    forces: npt.NDArray[np.complex128],
+) -> npt.NDArray[np.complex128]: ...
+def lagrange_interpolate_rows(
+    table: npt.NDArray[np.complex128],
+    stencil: npt.NDArray[np.int64],
+    weights: npt.NDArray[np.float64],
+) -> npt.NDArray[np.complex128]: ...
 def febe25d_solve(
     fe: Fe25dModel,
     nodes: npt.NDArray[np.float64],

@@ -1106,7 +1106,9 @@ class _DistanceBlock:
     def nodes_for(self, f_block) -> np.ndarray:
         if self.nodes is not None:
             return self.nodes
-        return distance_grid(*self.d_range, self.step(float(np.max(f_block))))
+        assert self.d_range is not None and self.step is not None
+        d_min, d_max = self.d_range
+        return distance_grid(d_min, d_max, self.step(float(np.max(f_block))))
 
     def __call__(self, f_block):
         return np.asarray(self.ground.surface_receptance(f_block, self.nodes_for(f_block), component="zz",
@@ -1176,10 +1178,10 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
     if not _is_axisymmetric(ground, component):
         dxr, dyr = dx.ravel(), np.ascontiguousarray(dy).ravel()
         key = cache.key(ground, f_eval, dxr, dyr, component, options) if cache else None
-        alpha = cache.get(key, shape=(f_eval.size, dxr.size)) if cache else None
+        alpha = cache.get(key, shape=(f_eval.size, dxr.size)) if cache and key else None
         if alpha is None:
             alpha = _evaluate_ground(ground, f_eval, dxr, dyr, component, options, executor, progress)
-            if cache:
+            if cache and key:
                 cache.put(key, alpha, cache.key_inputs(ground, f_eval, dxr, dyr, component, options))
         _require_finite_ground(alpha, f_eval)
         return grid, _PairReceptances(alpha, pts.shape[0], xs.size)
@@ -1207,7 +1209,7 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
     if cache:
         all_nodes = np.concatenate(nodes)
         key = cache.key(ground, f_eval, all_nodes, sizes.astype(float), f"{component} at distances", options)
-    flat = cache.get(key, shape=(int(sizes.sum()),)) if cache else None
+    flat = cache.get(key, shape=(int(sizes.sum()),)) if cache and key else None
     if flat is None:
         results = (executor.map(call, [f_eval[sl] for sl in slices]) if executor is not None
                    else map(call, (f_eval[sl] for sl in slices)))
@@ -1219,7 +1221,7 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
             alphas.append(block)
             if progress:
                 progress(sl.stop, f_eval.size)
-        if cache:
+        if cache and key:
             cache.put(key, np.concatenate([a.ravel() for a in alphas]),
                       cache.key_inputs(ground, f_eval, all_nodes, sizes, f"{component} at distances", options))
     else:

@@ -147,7 +147,7 @@ def _criteria(vmap: VibrationMap, criteria, passage: bool, **criteria_options) -
                          f"receiver, which a map does not keep; a map judges {list(MAP_CRITERIA)}")
     passage = passage and r.band_levels_passage is not None
     judged = run.evaluate_criteria(r, criteria, passage=passage, **criteria_options)
-    levels = r.band_levels_passage if passage else r.band_levels
+    levels = r.band_levels_passage if passage and r.band_levels_passage is not None else r.band_levels
     return judged, levels, passage
 
 
@@ -182,10 +182,10 @@ def map_values(vmap: VibrationMap, quantity: str, *, band: float | None = None,
     if quantity not in MAP_QUANTITIES:
         raise ValueError(f"quantity = {quantity!r}: must be one of {list(MAP_QUANTITIES)}")
     passage = passage and r.band_levels_passage is not None
-    levels = r.band_levels_passage if passage else r.band_levels
+    levels = r.band_levels_passage if passage and r.band_levels_passage is not None else r.band_levels
     unit = f"dB re {r.reference:g} m/s"
     if quantity == "overall":
-        values = spectra.db_power(np.sum(spectra.from_db_power(levels, 1.0), axis=1), 1.0)
+        values = spectra.energy_sum_db(levels, axis=1)
     elif quantity == "wm":
         values = r.weighted_overall_levels("wm", passage=passage)
     elif quantity == "band":
