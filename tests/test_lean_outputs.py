@@ -168,3 +168,22 @@ def test_netcdf_is_self_describing(tmp_path, histories):
             assert nc.variables["time"].units == b"s"
         else:
             assert "time" not in nc.dimensions
+
+
+def test_netcdf_opens_with_xarray_with_named_dimensions_and_units(tmp_path):
+    """The results file is an xarray Dataset without railvib: named dimensions,
+    coordinates and CF units as attributes (xarray decodes the file itself)."""
+    import xarray as xr
+    text = SMALL + '\n[outputs]\ndata = "netcdf"\nfigures = false\nreport = false\n'
+    out = tmp_path / "nc"
+    result = run.run_scenario(scenario.load_scenario(text), out, progress=False, workers=1, cache=CACHE)
+    r = result.response
+    with xr.open_dataset(out / "results.nc", engine="scipy") as ds:
+        lv = ds["velocity_level"]
+        assert lv.dims == ("receiver", "basis", "band")
+        assert lv.attrs["units"] == "dB re 1e-09 m/s"
+        assert ds["band"].attrs["units"] == "Hz"
+        assert ds["velocity_psd"].attrs["units"] == "m2 s-2 Hz-1"
+        np.testing.assert_allclose(lv.isel(basis=0).values, r.band_levels)
+        np.testing.assert_allclose(lv.isel(basis=1).values, r.band_levels_passage)
+        assert ds.attrs["Conventions"] == "CF-1.8"
