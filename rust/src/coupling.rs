@@ -6,12 +6,16 @@
 //! t_k = (f_k - g_i) / (g_{i+1} - g_i) the receptance is interpolated linearly
 //! in log-magnitude and unwrapped phase,
 //!
-//!     a(f_k) = exp((1 - t) ln a_i + t ln a_{i+1}) = a_i * exp(t * d_i),
-//!     d_i = Ln(a_{i+1} / a_i)     (principal branch: the unwrapped phase step),
+//! ```text
+//! a(f_k) = exp((1 - t) ln a_i + t ln a_{i+1}) = a_i * exp(t * d_i),
+//! d_i = Ln(a_{i+1} / a_i)     (principal branch: the unwrapped phase step),
+//! ```
 //!
 //! and the receiver spectrum is the sum over the sleepers s
 //!
-//!     V_r(f_k) = sum_s a_rs(f_k) F_s(f_k).
+//! ```text
+//! V_r(f_k) = sum_s a_rs(f_k) F_s(f_k).
+//! ```
 //!
 //! On a uniform fine grid t_k grows by the same step delta within an interval,
 //! so a(f_{k+1}) = a(f_k) * exp(delta * d_i): two complex exponentials per
