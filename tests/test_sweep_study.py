@@ -46,7 +46,8 @@ def _error(text):
 
 
 def test_unknown_key_path_says_did_you_mean():
-    msg = _error(BASE + '[grid]\n"train.sped" = [10.0]\n')
+    # (two values: the unknown key is said once, not once per value)
+    msg = _error(BASE + '[grid]\n"train.sped" = [10.0, 20.0]\n')
     assert "'sped'" in msg and "did you mean 'speed'" in msg and "grid" in msg
 
 

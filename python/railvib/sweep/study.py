@@ -289,6 +289,11 @@ def _study_from_data(data: dict, default: str, source: str, folder: Path, text: 
         for k, values in table.items():
             one = table_name == "set"
             out = []
+            try:  # the key path once, not once per value
+                resolve_key(k)
+            except ValueError as exc:
+                err.errors.append(f"{table_name}: {exc}")
+                continue
             for val in [values] if one else values:
                 res = _check_parameter(table_name, k, val, err)
                 if res is not None:
