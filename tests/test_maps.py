@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from railvib import hybrid, maps, plots, run, scenario
+from railvib.report import data as report_data
 from railvib.ground.base import GroundModel
 
 from small_scenario import SMALL  # noqa: E402 (tests/ is on the path)
@@ -234,7 +235,7 @@ def test_map_at_the_builtin_receivers_equals_the_plain_run(cheap_run, distance_s
     np.testing.assert_array_equal(cols["y"][1], r.receivers[:, 1])
     for name in ("overall_level", "overall_wm_weighted_level", "iso2631_1989_margin", "fta_value", "fta_margin"):
         assert name in cols, name
-    summary = run._summary(cheap_run)
+    summary = report_data._summary(cheap_run)
     for k, i in enumerate(at):
         rec = summary["receivers"][k]
         assert cols["overall_level"][1][i] == pytest.approx(rec["overall_level_db"], abs=tol)
@@ -307,7 +308,8 @@ def test_history_criteria_refuse_a_response_without_every_history():
     response that kept them for only some receivers is refused by name, not judged
     row by row against the wrong receivers."""
     r = SimpleNamespace(receivers=np.zeros((3, 2)), velocity_receivers=np.array([0]),
-                        velocity=np.zeros((1, 8)), time=np.arange(8) * 0.01)
+                        velocity=np.zeros((1, 8)), time=np.arange(8) * 0.01,
+                        band_levels=np.zeros((3, 4)), band_levels_passage=None, bands=None)
     for name in ("din4150", "vdv"):
         with pytest.raises(ValueError, match=f"'{name}' is judged on the velocity histories"):
             run.evaluate_criteria(r, [name], passage=False)

@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from railvib import hybrid
+from railvib.ground.base import GroundModel
 from railvib.timedomain import PassBy
 from railvib.sweep.cache import StudyCache, passby_inputs, passby_key
 from railvib.sweep.study import Case, Study
@@ -378,14 +379,18 @@ def run_tables():
     return data._summary, data._receiver_table
 
 
-class TabulatedGround:
+class TabulatedGround(GroundModel):
     """A ground model that returns receptances computed before (a :class:`_GroundTable`),
     exactly, at the frequencies and positions they were computed for; anything else is
     an error (the study planned the wrong frequencies)."""
 
     def __init__(self, table: _GroundTable):
         self._table = table
-        self.slowest_wave_speed = table.slowest_wave_speed
+
+    @property
+    def slowest_wave_speed(self) -> float | None:
+        """The slowest wave speed of the ground the table was computed from, m/s."""
+        return self._table.slowest_wave_speed
 
     def __repr__(self) -> str:
         return self._table.ground_repr
