@@ -275,7 +275,7 @@ def frequencies_task(pb, scenario):
         built = sc.build(scenario)
         with warnings.catch_warnings():  # the coupling task warns, once
             warnings.simplefilter("ignore")
-            hybrid.receiver_response(pb.passby, built.ground, built.receiver_xy, executor=rec,
+            hybrid.receiver_response(pb.passby, _PairGround(built.ground), built.receiver_xy, executor=rec,
                                      **rrun.coupling_options(scenario, built, pb.passby))
     except _Planned:
         return rec.request
@@ -377,6 +377,29 @@ def run_tables():
     except ImportError:
         data = importlib.import_module("railvib.run")
     return data._summary, data._receiver_table
+
+
+class _PairGround(GroundModel):
+    """A ground seen through its sleeper-receiver pairs only: the coupling then asks
+    for ``transfer_receptance(f, x, y)`` at the pairs, the one form the study's tables
+    hold (an axisymmetric ground's ``surface_receptance(f, r)`` by distance is hidden)."""
+
+    def __init__(self, ground):
+        self._ground = ground
+
+    def __repr__(self) -> str:
+        return repr(self._ground)
+
+    def transfer_receptance(self, f, x, y, component: str = "zz", **options):
+        return self._ground.transfer_receptance(f, x, y, component, **options)
+
+    @property
+    def evaluates_in_parallel(self) -> bool:
+        return bool(getattr(self._ground, "evaluates_in_parallel", False))
+
+    @property
+    def slowest_wave_speed(self) -> float | None:
+        return getattr(self._ground, "slowest_wave_speed", None)
 
 
 class TabulatedGround(GroundModel):
