@@ -936,49 +936,74 @@ impl Model {
     /// of frequency i, `k_edge[i]` its edge wavenumber.  Returns per frequency
     /// a flat vector [k][out][comp][load] and the summed timing.
     pub fn solve_grid(&self, omegas: &[f64], ks: &[Vec<f64>], k_edge: &[Option<C64>]) -> Result<(Vec<Vec<C64>>, Timing)> {
-        for (i, &w) in omegas.iter().enumerate() {
-            if !(w.is_finite() && w > 0.0) {
-                return Err(RailvibError::invalid(&format!("frequencies[{i}]"), w / (2.0 * std::f64::consts::PI), "must be finite and > 0 Hz"));
-            }
-            for &k in &ks[i] {
-                if !k.is_finite() {
-                    return Err(RailvibError::invalid("wavenumbers", k, "must be finite"));
-                }
-            }
-        }
-        if ks.len() != omegas.len() || k_edge.len() != omegas.len() {
-            return Err(RailvibError::invalid("wavenumbers", ks.len(), "one wavenumber list per frequency"));
-        }
-        for (i, dom) in self.problem.domains.iter().enumerate() {
-            if !(dom.material.loss_factor > 0.0) && k_edge.iter().any(|k| k.is_some()) {
-                return Err(RailvibError::invalid(&format!("domains[{i}].material.loss_factor"), dom.material.loss_factor, "must be > 0 with edge elements"));
-            }
-        }
-        let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
         let per = self.problem.outputs.len() * 3 * self.problem.loads.len();
-        let results: Vec<Result<(Vec<C64>, Timing)>> = crate::parallel::install(|| {
-            pairs
-                .par_iter()
-                .map(|&(i, j)| {
-                    let mut t = Timing::default();
-                    let r = self.solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
-                    Ok((r, t))
-                })
-                .collect()
-        })?;
-        let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
-        let mut timing = Timing::default();
-        for (&(i, j), r) in pairs.iter().zip(results) {
-            let (v, t) = r?;
-            out[i][j * per..(j + 1) * per].copy_from_slice(&v);
-            timing.assembly += t.assembly;
-            timing.integrals += t.integrals;
-            timing.solve += t.solve;
-            timing.pairs += t.pairs;
-            timing.system_size = t.system_size;
-        }
-        Ok((out, timing))
+        solve_grid_pairs(&self.problem.domains, omegas, ks, k_edge, per, |w, k, ke, t| self.solve_pair(w, k, ke, t))
     }
+}
+
+/// A timing summed over the (f, k) pairs of a grid.
+pub trait PairTiming: Default + Send {
+    /// add the timing `pair` of one pair
+    fn add(&mut self, pair: &Self);
+}
+
+impl PairTiming for Timing {
+    fn add(&mut self, t: &Timing) {
+        self.assembly += t.assembly;
+        self.integrals += t.integrals;
+        self.solve += t.solve;
+        self.pairs += t.pairs;
+        self.system_size = t.system_size;
+    }
+}
+
+/// The (f, k) grid of a model over the BE sub-domains `domains`: the input
+/// checks, then `solve_pair(omega, k_x, k_edge, timing)` (a flat vector of
+/// `per` values) for every pair (omega_i, k_ij) in parallel.  Returns per
+/// frequency a flat vector [k][per] and the timing summed over the pairs.
+pub fn solve_grid_pairs<T: PairTiming>(
+    domains: &[DomainSpec],
+    omegas: &[f64],
+    ks: &[Vec<f64>],
+    k_edge: &[Option<C64>],
+    per: usize,
+    solve_pair: impl Fn(f64, f64, Option<C64>, &mut T) -> Result<Vec<C64>> + Sync,
+) -> Result<(Vec<Vec<C64>>, T)> {
+    if ks.len() != omegas.len() || k_edge.len() != omegas.len() {
+        return Err(RailvibError::invalid("wavenumbers", ks.len(), "one wavenumber list (and edge wavenumber) per frequency"));
+    }
+    for (i, &w) in omegas.iter().enumerate() {
+        if !(w.is_finite() && w > 0.0) {
+            return Err(RailvibError::invalid(&format!("frequencies[{i}]"), w / (2.0 * std::f64::consts::PI), "must be finite and > 0 Hz"));
+        }
+        if let Some(k) = ks[i].iter().find(|k| !k.is_finite()) {
+            return Err(RailvibError::invalid(&format!("wavenumbers[{i}]"), k, "must be finite"));
+        }
+    }
+    for (i, dom) in domains.iter().enumerate() {
+        if !(dom.material.loss_factor > 0.0) && k_edge.iter().any(|k| k.is_some()) {
+            return Err(RailvibError::invalid(&format!("domains[{i}].material.loss_factor"), dom.material.loss_factor, "must be > 0 with edge elements"));
+        }
+    }
+    let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
+    let results: Vec<Result<(Vec<C64>, T)>> = crate::parallel::install(|| {
+        pairs
+            .par_iter()
+            .map(|&(i, j)| {
+                let mut t = T::default();
+                let r = solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
+                Ok((r, t))
+            })
+            .collect()
+    })?;
+    let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
+    let mut timing = T::default();
+    for (&(i, j), r) in pairs.iter().zip(results) {
+        let (v, t) = r?;
+        out[i][j * per..(j + 1) * per].copy_from_slice(&v);
+        timing.add(&t);
+    }
+    Ok((out, timing))
 }
 
 /// Add the H block h (against u of a node) and the G block g (against its

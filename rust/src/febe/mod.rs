@@ -40,7 +40,7 @@
 //! `u_R = S_RR^-1 F_R - S_RR^-1 S_RI u_I`.
 
 use crate::bem::solver::blocks::{shape_functions, DomainBlocks};
-use crate::bem::solver::{lu_solve, Model as BeModel, Problem};
+use crate::bem::solver::{lu_solve, solve_grid_pairs, Model as BeModel, PairTiming, Problem};
 use crate::error::{RailvibError, Result};
 use crate::fe25d::model::FeModel;
 use faer::linalg::solvers::SolveCore;
@@ -48,7 +48,6 @@ use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, Mat};
 use num_complex::Complex64 as C64;
-use rayon::prelude::*;
 use std::time::Instant;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
@@ -521,46 +520,19 @@ impl<'a> Coupled<'a> {
     /// Solve all pairs (omega_i, k_ij) in parallel; per frequency a flat vector
     /// [k][output][component][load], and the summed timing.
     pub fn solve_grid(&self, omegas: &[f64], ks: &[Vec<f64>], k_edge: &[Option<C64>]) -> Result<(Vec<Vec<C64>>, Timing)> {
-        if ks.len() != omegas.len() || k_edge.len() != omegas.len() {
-            return Err(RailvibError::invalid("wavenumbers", ks.len(), "one wavenumber list (and edge wavenumber) per frequency"));
-        }
-        for (i, &w) in omegas.iter().enumerate() {
-            if !(w.is_finite() && w > 0.0) {
-                return Err(RailvibError::invalid(&format!("frequencies[{i}]"), w / (2.0 * std::f64::consts::PI), "must be finite and > 0 Hz"));
-            }
-            if let Some(k) = ks[i].iter().find(|k| !k.is_finite()) {
-                return Err(RailvibError::invalid(&format!("wavenumbers[{i}]"), k, "must be finite"));
-            }
-        }
-        for (i, dom) in self.be.problem.domains.iter().enumerate() {
-            if !(dom.material.loss_factor > 0.0) && k_edge.iter().any(|k| k.is_some()) {
-                return Err(RailvibError::invalid(&format!("domains[{i}].material.loss_factor"), dom.material.loss_factor, "must be > 0 with edge elements"));
-            }
-        }
-        let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
         let per = self.outputs.len() * 3 * self.loads.len();
-        let results: Vec<Result<(Vec<C64>, Timing)>> = crate::parallel::install(|| {
-            pairs
-                .par_iter()
-                .map(|&(i, j)| {
-                    let mut t = Timing::default();
-                    let r = self.solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
-                    Ok((r, t))
-                })
-                .collect()
-        })?;
-        let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
-        let mut timing = Timing { system_size: self.n, ..Default::default() };
-        for (&(i, j), r) in pairs.iter().zip(results) {
-            let (v, t) = r?;
-            out[i][j * per..(j + 1) * per].copy_from_slice(&v);
-            timing.assembly += t.assembly;
-            timing.be_integrals += t.be_integrals;
-            timing.fe_condensation += t.fe_condensation;
-            timing.solve += t.solve;
-            timing.pairs += t.pairs;
-        }
-        Ok((out, timing))
+        let (out, timing) = solve_grid_pairs(&self.be.problem.domains, omegas, ks, k_edge, per, |w, k, ke, t: &mut Timing| self.solve_pair(w, k, ke, t))?;
+        Ok((out, Timing { system_size: self.n, ..timing }))
+    }
+}
+
+impl PairTiming for Timing {
+    fn add(&mut self, t: &Timing) {
+        self.assembly += t.assembly;
+        self.be_integrals += t.be_integrals;
+        self.fe_condensation += t.fe_condensation;
+        self.solve += t.solve;
+        self.pairs += t.pairs;
     }
 }
 

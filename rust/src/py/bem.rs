@@ -52,16 +52,17 @@ fn bem25d_solve<'py>(
             let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
             Ok((r, t, model.n_dof(), model.symmetric(), model.element_integral_counts()))
         })?;
-        let info = PyDict::new(py);
-        info.set_item("assembly_seconds", timing.assembly)?;
-        info.set_item("integral_seconds", timing.integrals)?;
-        info.set_item("solve_seconds", timing.solve)?;
-        info.set_item("pairs", timing.pairs)?;
-        info.set_item("system_size", timing.system_size)?;
-        info.set_item("n_dof", n_dof)?;
-        info.set_item("symmetric", sym)?;
-        info.set_item("distinct_element_integrals", counts.0)?;
-        info.set_item("node_element_pairs", counts.1)?;
+        let info = py_dict!(py,
+            "assembly_seconds" => timing.assembly,
+            "integral_seconds" => timing.integrals,
+            "solve_seconds" => timing.solve,
+            "pairs" => timing.pairs,
+            "system_size" => timing.system_size,
+            "n_dof" => n_dof,
+            "symmetric" => sym,
+            "distinct_element_integrals" => counts.0,
+            "node_element_pairs" => counts.1,
+        );
         let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
         Ok((arrays, info))
     })

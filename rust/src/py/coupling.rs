@@ -26,19 +26,13 @@ fn interpolated_rank1_sum<'py>(
             return Err(CoreError::invalid("forces", format!("{:?}", forces.shape()),
                                           "must be (n_f, n_sleepers) with the sleepers of alpha").into());
         }
-        let interval: Vec<usize> = interval
-            .as_slice()?
-            .iter()
-            .map(|&i| usize::try_from(i).map_err(|_| CoreError::invalid("interval", i, "must be >= 0")))
-            .collect::<Result<_, _>>()?;
+        let interval = nonnegative_indices("interval", &interval)?;
         let alpha = alpha.as_slice()?;
         let fraction = fraction.as_slice()?;
         let forces = forces.as_slice()?;
         let n_f = interval.len();
         let v = py.detach(|| interpolated_rank1(alpha, shape, &interval, fraction, forces))?;
-        let v = Array2::from_shape_vec((shape.n_receivers, n_f), v)
-            .map_err(|e| CoreError::System(format!("output shape: {e}")))?;
-        Ok(v.into_pyarray(py))
+        Ok(matrix(py, (shape.n_receivers, n_f), v)?)
     })
 }
 
@@ -53,18 +47,25 @@ fn lagrange_interpolate_rows<'py>(
 ) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
     super::guarded("lagrange_interpolate_rows", || {
         let (n_rows, n_nodes) = (table.shape()[0], table.shape()[1]);
-        let stencil: Vec<usize> = stencil
-            .as_slice()?
-            .iter()
-            .map(|&j| usize::try_from(j).map_err(|_| CoreError::invalid("stencil", j, "must be >= 0")))
-            .collect::<Result<_, _>>()?;
+        let stencil = nonnegative_indices("stencil", &stencil)?;
         let (table, weights) = (table.as_slice()?, weights.as_slice()?);
         let n_pairs = stencil.len();
         let v = py.detach(|| lagrange_rows(table, n_nodes, &stencil, weights))?;
-        let v = Array2::from_shape_vec((n_rows, n_pairs), v)
-            .map_err(|e| CoreError::System(format!("output shape: {e}")))?;
-        Ok(v.into_pyarray(py))
+        Ok(matrix(py, (n_rows, n_pairs), v)?)
     })
+}
+
+/// The indices of a 1-D integer array, each checked `>= 0` (named `name`).
+fn nonnegative_indices(name: &str, values: &PyReadonlyArray1<'_, i64>) -> PyResult<Vec<usize>> {
+    let values = values.as_slice()?;
+    let indices = values.iter().map(|&i| usize::try_from(i).map_err(|_| CoreError::invalid(name, i, "must be >= 0")));
+    Ok(indices.collect::<Result<_, _>>()?)
+}
+
+/// The row-major values `v` as a numpy array of shape `(rows, cols)`.
+fn matrix(py: Python<'_>, (rows, cols): (usize, usize), v: Vec<Complex64>) -> Result<Bound<'_, PyArray2<Complex64>>, CoreError> {
+    let v = Array2::from_shape_vec((rows, cols), v).map_err(|e| CoreError::System(format!("output shape: {e}")))?;
+    Ok(v.into_pyarray(py))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

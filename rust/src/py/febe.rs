@@ -71,14 +71,15 @@ fn febe25d_solve<'py>(
             let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
             Ok((r, t, model.condensed_dofs()))
         })?;
-        let info = PyDict::new(py);
-        info.set_item("assembly_seconds", timing.assembly)?;
-        info.set_item("be_integral_seconds", timing.be_integrals)?;
-        info.set_item("fe_condensation_seconds", timing.fe_condensation)?;
-        info.set_item("solve_seconds", timing.solve)?;
-        info.set_item("pairs", timing.pairs)?;
-        info.set_item("system_size", timing.system_size)?;
-        info.set_item("condensed_fe_dofs", condensed)?;
+        let info = py_dict!(py,
+            "assembly_seconds" => timing.assembly,
+            "be_integral_seconds" => timing.be_integrals,
+            "fe_condensation_seconds" => timing.fe_condensation,
+            "solve_seconds" => timing.solve,
+            "pairs" => timing.pairs,
+            "system_size" => timing.system_size,
+            "condensed_fe_dofs" => condensed,
+        );
         let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
         Ok((arrays, info))
     })

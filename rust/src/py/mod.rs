@@ -7,6 +7,16 @@ use pyo3::exceptions::{PyException, PyMemoryError, PyRuntimeError, PyValueError}
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+/// The info dict of a binding: `py_dict!(py, "name" => value, ...)` is a
+/// `PyDict` with those items in that order (`?` on a failed insert).
+macro_rules! py_dict {
+    ($py:expr, $($key:literal => $value:expr),+ $(,)?) => {{
+        let dict = pyo3::types::PyDict::new($py);
+        $(dict.set_item($key, $value)?;)+
+        dict
+    }};
+}
+
 mod extract;
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
