@@ -124,6 +124,18 @@ class StudyCache(hybrid.GroundCache):
         super().put(key, value, inputs)
         self._evict()
 
+    def _read_record(self, path: Path, key: str) -> dict:
+        """The JSON record at ``path`` of the entry ``key``; ValueError unless it is of this
+        cache's format, for ``key``, written by this railvib version."""
+        from railvib import __version__
+
+        rec = json.loads(path.read_text("utf-8"))
+        expected = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__}
+        for name, want in expected.items():
+            if rec.get(name) != want:
+                raise ValueError(f"record {name} = {rec.get(name)!r}, expected {want!r}")
+        return rec
+
     # -- pass-by entries --------------------------------------------------------------------
     def passby_paths(self, key: str) -> tuple[Path, Path] | None:
         if self.directory is None:
@@ -132,7 +144,7 @@ class StudyCache(hybrid.GroundCache):
 
     def get_passby(self, key: str):
         """The :class:`railvib.timedomain.PassBy` stored under ``key``, or None (absent or bad)."""
-        from railvib import __version__, timedomain
+        from railvib import timedomain
 
         if key in self._passbys:
             self.passby_hits += 1
@@ -143,11 +155,7 @@ class StudyCache(hybrid.GroundCache):
             return None
         data, record = paths
         try:
-            rec = json.loads(record.read_text("utf-8"))
-            expected = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__}
-            for name, want in expected.items():
-                if rec.get(name) != want:
-                    raise ValueError(f"record {name} = {rec.get(name)!r}, expected {want!r}")
+            rec = self._read_record(record, key)
             if not data.is_file():
                 raise ValueError("its data file is missing")
             if data.stat().st_size != rec.get("size") or _file_sha256(data) != rec.get("sha256"):
@@ -202,17 +210,11 @@ class StudyCache(hybrid.GroundCache):
 
     def get_case(self, key: str) -> dict | None:
         """The result record of a case (plain data) stored under ``key``, or None (absent or bad)."""
-        from railvib import __version__
-
         path = self.case_path(key)
         if path is None or not path.is_file():
             return None
         try:
-            rec = json.loads(path.read_text("utf-8"))
-            expected = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__}
-            for name, want in expected.items():
-                if rec.get(name) != want:
-                    raise ValueError(f"record {name} = {rec.get(name)!r}, expected {want!r}")
+            rec = self._read_record(path, key)
             if _payload_sha256(rec.get("result")) != rec.get("sha256"):
                 raise ValueError("the SHA-256 of its result does not match its record")
         except Exception:  # truncated, edited, foreign: the study reports it (once) and recomputes
