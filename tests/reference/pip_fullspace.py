@@ -306,6 +306,11 @@ class PipFullSpace:
         x_max : largest |x| of the receivers (m); d_min : smallest cross-section distance
         (m) from the load point to a receiver (the integrand decays as exp(-k d) beyond the
         soil's wavenumbers).  Default k_max = 1.5 ks + min(20, 40 / d_min) rad/m.
+
+        This is the panel scheme of ``railvib.ground.febe25d.wavenumber_panels`` (the same
+        panels and taper), written out here so that the reference imports nothing from the
+        package; its defaults are finer (8 Gauss nodes, 24 fine panels against 4 and 20), so
+        that a grid too coarse in the package does not cancel in the comparison.
         """
         ks = float(np.real(self.soil.wavenumbers(2 * np.pi * f)[1]))
         k1 = 1.5 * ks
