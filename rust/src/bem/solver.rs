@@ -304,16 +304,32 @@ pub struct Model {
     rules: Rules,
 }
 
-/// Timing of one batch (seconds, summed over (f, k) pairs and threads).
+/// Timing of one batch (seconds, summed over (f, k) pairs and threads), of
+/// the BE and of the FE-BE solvers.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Timing {
+    /// the integrals, the FE condensation (FE-BE only) and the fill of the system
     pub assembly: f64,
-    /// the part of `assembly` spent in the element and edge integrals (the
-    /// rest is the fill of the matrices)
+    /// the part of `assembly` spent in the BE element and edge integrals
     pub integrals: f64,
+    /// the part of `assembly` spent in the sparse FE condensation (FE-BE only)
+    pub fe_condensation: f64,
+    /// dense LU and solve
     pub solve: f64,
     pub pairs: usize,
     pub system_size: usize,
+}
+
+impl Timing {
+    /// Add the timing `t` of one pair.
+    fn add(&mut self, t: &Timing) {
+        self.assembly += t.assembly;
+        self.integrals += t.integrals;
+        self.fe_condensation += t.fe_condensation;
+        self.solve += t.solve;
+        self.pairs += t.pairs;
+        self.system_size = t.system_size;
+    }
 }
 
 fn quant(v: f64, scale: f64) -> i64 {
@@ -941,34 +957,18 @@ impl Model {
     }
 }
 
-/// A timing summed over the (f, k) pairs of a grid.
-pub trait PairTiming: Default + Send {
-    /// add the timing `pair` of one pair
-    fn add(&mut self, pair: &Self);
-}
-
-impl PairTiming for Timing {
-    fn add(&mut self, t: &Timing) {
-        self.assembly += t.assembly;
-        self.integrals += t.integrals;
-        self.solve += t.solve;
-        self.pairs += t.pairs;
-        self.system_size = t.system_size;
-    }
-}
-
 /// The (f, k) grid of a model over the BE sub-domains `domains`: the input
 /// checks, then `solve_pair(omega, k_x, k_edge, timing)` (a flat vector of
 /// `per` values) for every pair (omega_i, k_ij) in parallel.  Returns per
 /// frequency a flat vector [k][per] and the timing summed over the pairs.
-pub fn solve_grid_pairs<T: PairTiming>(
+pub fn solve_grid_pairs(
     domains: &[DomainSpec],
     omegas: &[f64],
     ks: &[Vec<f64>],
     k_edge: &[Option<C64>],
     per: usize,
-    solve_pair: impl Fn(f64, f64, Option<C64>, &mut T) -> Result<Vec<C64>> + Sync,
-) -> Result<(Vec<Vec<C64>>, T)> {
+    solve_pair: impl Fn(f64, f64, Option<C64>, &mut Timing) -> Result<Vec<C64>> + Sync,
+) -> Result<(Vec<Vec<C64>>, Timing)> {
     if ks.len() != omegas.len() || k_edge.len() != omegas.len() {
         return Err(RailvibError::invalid("wavenumbers", ks.len(), "one wavenumber list (and edge wavenumber) per frequency"));
     }
@@ -986,18 +986,18 @@ pub fn solve_grid_pairs<T: PairTiming>(
         }
     }
     let pairs: Vec<(usize, usize)> = (0..omegas.len()).flat_map(|i| (0..ks[i].len()).map(move |j| (i, j))).collect();
-    let results: Vec<Result<(Vec<C64>, T)>> = crate::parallel::install(|| {
+    let results: Vec<Result<(Vec<C64>, Timing)>> = crate::parallel::install(|| {
         pairs
             .par_iter()
             .map(|&(i, j)| {
-                let mut t = T::default();
+                let mut t = Timing::default();
                 let r = solve_pair(omegas[i], ks[i][j], k_edge[i], &mut t)?;
                 Ok((r, t))
             })
             .collect()
     })?;
     let mut out: Vec<Vec<C64>> = ks.iter().map(|k| vec![ZERO; k.len() * per]).collect();
-    let mut timing = T::default();
+    let mut timing = Timing::default();
     for (&(i, j), r) in pairs.iter().zip(results) {
         let (v, t) = r?;
         out[i][j * per..(j + 1) * per].copy_from_slice(&v);

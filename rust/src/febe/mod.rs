@@ -40,7 +40,7 @@
 //! `u_R = S_RR^-1 F_R - S_RR^-1 S_RI u_I`.
 
 use crate::bem::solver::blocks::{shape_functions, DomainBlocks};
-use crate::bem::solver::{lu_solve, solve_grid_pairs, Model as BeModel, PairTiming, Problem};
+use crate::bem::solver::{lu_solve, solve_grid_pairs, Model as BeModel, Problem, Timing};
 use crate::error::{RailvibError, Result};
 use crate::fe25d::model::FeModel;
 use faer::linalg::solvers::SolveCore;
@@ -79,21 +79,6 @@ enum Traction {
     Unknown(usize, f64),
     /// from the boundary condition `ca u + cb t = cc`: `t = (cc - ca u) / cb`
     Bc(C64, C64),
-}
-
-/// Timing of a batch (seconds summed over the pairs).
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Timing {
-    /// BE integrals + FE condensation + fill of the dense system
-    pub assembly: f64,
-    /// the BE integrals alone
-    pub be_integrals: f64,
-    /// the sparse FE condensation alone
-    pub fe_condensation: f64,
-    /// dense LU and solve
-    pub solve: f64,
-    pub pairs: usize,
-    pub system_size: usize,
 }
 
 /// The sparse FE condensation plan (see the module doc).
@@ -426,7 +411,7 @@ impl<'a> Coupled<'a> {
             return Err(RailvibError::Singular(format!("non-finite FE-BE solution at omega = {omega}, k_x = {kx}")));
         }
         timing.assembly += (t3 - t0).as_secs_f64();
-        timing.be_integrals += (t1 - t0).as_secs_f64();
+        timing.integrals += (t1 - t0).as_secs_f64();
         timing.fe_condensation += (t2 - t1).as_secs_f64();
         timing.solve += (t4 - t3).as_secs_f64();
         timing.pairs += 1;
@@ -521,18 +506,7 @@ impl<'a> Coupled<'a> {
     /// [k][output][component][load], and the summed timing.
     pub fn solve_grid(&self, omegas: &[f64], ks: &[Vec<f64>], k_edge: &[Option<C64>]) -> Result<(Vec<Vec<C64>>, Timing)> {
         let per = self.outputs.len() * 3 * self.loads.len();
-        let (out, timing) = solve_grid_pairs(&self.be.problem.domains, omegas, ks, k_edge, per, |w, k, ke, t: &mut Timing| self.solve_pair(w, k, ke, t))?;
-        Ok((out, Timing { system_size: self.n, ..timing }))
-    }
-}
-
-impl PairTiming for Timing {
-    fn add(&mut self, t: &Timing) {
-        self.assembly += t.assembly;
-        self.be_integrals += t.be_integrals;
-        self.fe_condensation += t.fe_condensation;
-        self.solve += t.solve;
-        self.pairs += t.pairs;
+        solve_grid_pairs(&self.be.problem.domains, omegas, ks, k_edge, per, |w, k, ke, t| self.solve_pair(w, k, ke, t))
     }
 }
 
