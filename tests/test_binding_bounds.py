@@ -73,6 +73,9 @@ def test_model_load_indices_out_of_range(kw, words):
 # ------------------------------------------------------ BE solver (Rust binding)
 
 
+MESH_KEYS = ("nodes", "elements", "domains", "bc_ca", "bc_cb", "truncated_ends")
+
+
 def _solve_args():
     nodes, el, (idx, fl) = _surface()
     dom = (SOIL.cp, SOIL.cs, SOIL.rho, SOIL.loss_factor, [int(i) for i in idx], [bool(f) for f in fl])
@@ -85,7 +88,8 @@ def _solve_args():
 def _solve(**change):
     args = _solve_args()
     args.update(change)
-    return _core.bem25d_solve(**args)
+    mesh = {key: args.pop(key) for key in MESH_KEYS}
+    return _core.bem25d_solve(mesh, **args)
 
 
 def test_bem25d_solve_accepts_the_valid_arguments():
@@ -127,6 +131,15 @@ def test_bem25d_solve_elements_and_domains_out_of_range():
     d = dom.copy()
     d[5] = d[5][:2]
     _raises_value_error(lambda: _solve(domains=[tuple(d)]), "domains[0]", "same length")
+
+
+def test_bem25d_solve_mesh_dict_names_the_key():
+    args = _solve_args()
+    mesh = {key: args.pop(key) for key in MESH_KEYS}
+    del mesh["bc_cb"]
+    _raises_value_error(lambda: _core.bem25d_solve(mesh, **args), "mesh.bc_cb is missing")
+    mesh["bc_cb"] = "not an array"
+    _raises_value_error(lambda: _core.bem25d_solve(mesh, **args), "mesh.bc_cb")
 
 
 @pytest.mark.parametrize("n, repeats, words", [
@@ -232,3 +245,54 @@ def test_fe_track_response_point_off_the_rail():
                             "x = ", "[0, 10.16]")
         _raises_value_error(lambda: _core.fe_track_receptance(params, np.array([10.0]), x, np.array([5.0])),
                             "x = ")
+
+
+# ------------------------------------------------ 2.5D FE section (Rust binding)
+
+
+def _fe_args():
+    """One 8-node quadrilateral, 1 m x 0.5 m (corners then mid-sides), steel-like."""
+    nodes = np.array([[0, 0], [1, 0], [1, 0.5], [0, 0.5], [0.5, 0], [1, 0.25], [0.5, 0.5], [0, 0.25]], float)
+    return dict(nodes=nodes, elements=[list(range(8))], element_materials=[0],
+                materials=[(2.1e11, 0.3, 7850.0, 0.01)], beams=[(6, 1e6, 1e6, 1e9, 60.0, 0.01)],
+                springs=[(2, -1, 1e8, 1e8, 1e8, 0.1)], masses=[(3, 10.0)], fixed=[(0, 2)])
+
+
+def _fe(**change):
+    args = _fe_args()
+    args.update(change)
+    return _core.Fe25dModel(**args)
+
+
+def test_fe25d_model_accepts_the_valid_arguments():
+    fe = _fe()
+    raw, info = fe.solve(np.array([50.0]), [[0.5]], [(6, 2)], [(6, 2)])
+    assert fe.n_dof == 8 * 3 - 1 and np.all(np.isfinite(raw[0])) and raw[0].size == 1
+
+
+@pytest.mark.parametrize("change, words", [
+    # negative indices were OverflowErrors, a spring's node_b below -1 was cast silently
+    ({"elements": [[0, 1, 2, 3, 4, 5, 6, -1]]}, ("elements[0][7]", "-1", "[0, 7]")),
+    ({"elements": [[0, 1, 2, 3, 4, 5, 6, 8]]}, ("elements[0][7]", "8", "[0, 7]")),
+    ({"element_materials": [-1]}, ("element_materials[0]", "-1", "[0, 0]")),
+    ({"element_materials": [1]}, ("element_materials[0]", "1", "[0, 0]")),
+    ({"beams": [(-1, 1e6, 1e6, 1e9, 60.0, 0.01)]}, ("beams[0] node", "-1", "[0, 7]")),
+    ({"springs": [(-1, -1, 1e8, 1e8, 1e8, 0.1)]}, ("springs[0] node_a", "-1", "[0, 7]")),
+    ({"springs": [(2, -2, 1e8, 1e8, 1e8, 0.1)]}, ("springs[0] node_b", "-2", "-1: the ground")),
+    ({"springs": [(2, 9, 1e8, 1e8, 1e8, 0.1)]}, ("springs[0] node_b", "9", "[0, 7]")),
+    ({"masses": [(-3, 10.0)]}, ("masses[0] node", "-3", "[0, 7]")),
+    ({"fixed": [(-1, 2)]}, ("fixed[0] node", "-1", "[0, 7]")),
+    ({"fixed": [(0, 3)]}, ("fixed[0] component", "3", "[0, 2]")),
+])
+def test_fe25d_model_index_out_of_range(change, words):
+    _raises_value_error(lambda: _fe(**change), *words)
+
+
+@pytest.mark.parametrize("loads, outputs, words", [
+    ([(-1, 2)], [(6, 2)], ("loads[0] node", "-1", "[0, 7]")),
+    ([(6, -1)], [(6, 2)], ("loads[0] component", "-1", "[0, 2]")),
+    ([(6, 2)], [(8, 2)], ("outputs[0] node", "8", "[0, 7]")),
+])
+def test_fe25d_solve_index_out_of_range(loads, outputs, words):
+    fe = _fe()
+    _raises_value_error(lambda: fe.solve(np.array([50.0]), [[0.5]], loads, outputs), *words)

@@ -62,12 +62,7 @@ class TimeDomainSimulation:
     def results(self) -> dict[str, Any]: ...
 
 def bem25d_solve(
-    nodes: npt.NDArray[np.float64],
-    elements: npt.NDArray[np.int64],
-    domains: list,
-    bc_ca: npt.NDArray[np.complex128],
-    bc_cb: npt.NDArray[np.complex128],
-    truncated_ends: list[tuple[int, int]],
+    mesh: dict[str, Any],
     loads: list[tuple[int, int]],
     outputs: list[tuple[int, float]],
     frequencies: npt.NDArray[np.float64],
@@ -88,12 +83,7 @@ def lagrange_interpolate_rows(
 ) -> npt.NDArray[np.complex128]: ...
 def febe25d_solve(
     fe: Fe25dModel,
-    nodes: npt.NDArray[np.float64],
-    elements: npt.NDArray[np.int64],
-    domains: list,
-    bc_ca: npt.NDArray[np.complex128],
-    bc_cb: npt.NDArray[np.complex128],
-    truncated_ends: list[tuple[int, int]],
+    mesh: dict[str, Any],
     interface: list[tuple[int, int]],
     loads: list[tuple[str, int, int]],
     outputs: list[tuple[str, int, float, float]],

@@ -42,9 +42,10 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
@@ -211,6 +212,19 @@ class Mesh:
         return out
 
 
+def core_mesh(mesh: Mesh, materials, boundary_conditions: "BoundaryConditions") -> dict:
+    """The BE mesh as the Rust solvers take it (``mesh`` of ``_core.bem25d_solve``
+    and ``_core.febe25d_solve``): nodes, elements, per sub-domain (cp, cs, rho,
+    loss factor, element indices, flipped flags), the boundary-condition
+    coefficients and the truncated ends."""
+    domains = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
+               for m, (idx, fl) in zip(materials, mesh.domains)]
+    return {"nodes": np.ascontiguousarray(mesh.nodes), "elements": np.ascontiguousarray(mesh.elements),
+            "domains": domains, "bc_ca": np.ascontiguousarray(boundary_conditions.ca),
+            "bc_cb": np.ascontiguousarray(boundary_conditions.cb),
+            "truncated_ends": [(int(d), int(n)) for d, n in mesh.truncated_ends]}
+
+
 @dataclass(frozen=True)
 class BoundaryConditions:
     """Per node and component (x, y, z): ``ca u + cb t = load`` (thesis eq. 2.15).
@@ -240,6 +254,23 @@ class BoundaryConditions:
         return cls(np.zeros((n_nodes, 3)), np.ones((n_nodes, 3)))
 
 
+def checked_materials(mesh: Mesh, materials, damping_needed_for: str | None) -> tuple:
+    """``materials`` as a tuple of one :class:`Layer` per sub-domain of ``mesh``,
+    each checked (ValueError naming ``mesh`` or ``materials[i]``); with
+    ``damping_needed_for`` (why, in words) every loss factor must be > 0."""
+    if not isinstance(mesh, Mesh):
+        v._fail("mesh", type(mesh).__name__, "must be a bem25d.Mesh")
+    mats = tuple(materials)
+    if len(mats) != len(mesh.domains):
+        v._fail("materials", len(mats), f"need one Layer per BE sub-domain ({len(mesh.domains)})")
+    for i, m in enumerate(mats):
+        if not isinstance(m, Layer):
+            v._fail(f"materials[{i}]", m, "must be a railvib.ground.Layer")
+        if damping_needed_for is not None and m.loss_factor <= 0:
+            v._fail(f"materials[{i}].loss_factor", m.loss_factor, f"must be > 0 ({damping_needed_for})")
+    return mats
+
+
 def flat_surface_mesh(element_length: float, width: float, z: float = 0.0):
     """Nodes (y, z) and elements of a straight line at depth z from -width/2 to width/2.
 
@@ -255,7 +286,7 @@ def flat_surface_mesh(element_length: float, width: float, z: float = 0.0):
     return nodes, elements
 
 
-def layered_mesh(depths, element_length: float, width: float) -> Mesh:
+def layered_mesh(depths: Sequence[float], element_length: float, width: float) -> Mesh:
     """Mesh of a layered ground: the surface (depth 0) and one line per layer interface.
 
     Sub-domain i (layer i, the last one the half-space) is bounded by line i
@@ -368,17 +399,8 @@ class Model(GroundModel):
     surface_depth: float = 0.0
 
     def __post_init__(self) -> None:
-        if not isinstance(self.mesh, Mesh):
-            v._fail("mesh", type(self.mesh).__name__, "must be a bem25d.Mesh")
-        mats = tuple(self.materials)
-        if len(mats) != len(self.mesh.domains):
-            v._fail("materials", len(mats), f"need one Layer per sub-domain ({len(self.mesh.domains)})")
-        for i, m in enumerate(mats):
-            if not isinstance(m, Layer):
-                v._fail(f"materials[{i}]", m, "must be a railvib.ground.Layer")
-            if m.loss_factor <= 0 and self.edge != "none":
-                v._fail(f"materials[{i}].loss_factor", m.loss_factor,
-                        "must be > 0 (the edge elements and the wavenumber grid need damping)")
+        mats = checked_materials(self.mesh, self.materials, None if self.edge == "none" else
+                                 "the edge elements and the wavenumber grid need damping")
         if not isinstance(self.boundary_conditions, BoundaryConditions):
             v._fail("boundary_conditions", self.boundary_conditions, "must be a BoundaryConditions")
         if self.boundary_conditions.ca.shape[0] != self.mesh.nodes.shape[0]:
@@ -496,20 +518,15 @@ class Model(GroundModel):
     def _solve(self, freq, ks_list, points, load_component: int):
         core = _core()
         cases = self._load_cases()
-        ms = self.mesh
-        doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
-                for m, (idx, fl) in zip(self.materials, ms.domains)]
-        ke = self._edge_wavenumbers(freq)
         raw, info = core.bem25d_solve(
-            np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
-            np.ascontiguousarray(self.boundary_conditions.ca),
-            np.ascontiguousarray(self.boundary_conditions.cb),
-            list(ms.truncated_ends), [(a, load_component) for a, _ in cases], points,
-            np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
+            core_mesh(self.mesh, self.materials, self.boundary_conditions),
+            [(a, load_component) for a, _ in cases], points,
+            np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list],
+            self._edge_wavenumbers(freq))
         weights = np.array([wt for _, wt in cases])
         return [r.reshape(len(k), len(points), 3, len(cases)) @ weights for r, k in zip(raw, ks_list)], info
 
-    def response_fk(self, f, k, y, component: str = "zz", z: float | None = None):
+    def response_fk(self, f: ArrayLike, k: ArrayLike, y: ArrayLike, component: str = "zz", z: float | None = None):
         """Raw (f, k_x) displacements at boundary points y (on the line z, default the surface).
 
         ``U(f, k_x, y)`` per unit point force at the load node, m^2/N (the
@@ -540,7 +557,7 @@ class Model(GroundModel):
 
     # --------------------------------------------------------- ground interface
 
-    def transfer_receptance(self, f, x, y, component: str = "zz", wavenumbers=None,
+    def transfer_receptance(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz", wavenumbers=None,
                             return_info: bool = False, load_spectrum=None):
         """Surface transfer receptance from the unit point load (see GroundModel).
 
@@ -613,7 +630,7 @@ class Model(GroundModel):
             return out, info
         return out
 
-    def dispersion_map(self, f, k=None, y: float = 0.0, component: str = "zz"):
+    def dispersion_map(self, f: ArrayLike, k: ArrayLike | None = None, y: float = 0.0, component: str = "zz"):
         """Frequency-wavenumber map ``U(f, k_x)`` of the surface response at y (default the load node).
 
         Its peaks lie on the surface-wave dispersion curves (thesis figs.

@@ -649,21 +649,23 @@ def _fe_edges(section: Section) -> set:
 class Model(GroundModel):
     """An FE structure (or a block of soil) coupled to the 2.5D BE ground.
 
+    Per (f, k) pair the Rust core condenses the FE interior onto the interface
+    (sparse LU), turns the BE tractions of the interface into FE nodal forces,
+    and solves the dense coupled system; ``transfer_receptance`` then
+    integrates over the wavenumbers, like every ground model of railvib.
+
     Parameters
     ----------
     section : Section
         The finite elements (lining, invert, slab, soil block); the unit load
         acts at ``load_node`` of this section.
-    mesh : bem25d.Mesh
-        The boundary elements of the ground: its sub-domains, the free
-        surface, and the FE-BE interface (BE elements whose three nodes lie on
-        FE nodes, each along an FE element edge).
-    materials : sequence of railvib.ground.Layer
-        One per BE sub-domain (thickness ignored).
+    mesh, materials, boundary_conditions, edge
+        The boundary elements of the ground, as in :class:`bem25d.Model`; the
+        mesh also holds the FE-BE interface (BE elements whose three nodes lie
+        on FE nodes, each along an FE element edge), and the boundary
+        conditions (default: traction-free) apply off the interface.
     load_node : int
         The FE node of the unit point load (e.g. the tunnel invert).
-    boundary_conditions : bem25d.BoundaryConditions, optional
-        Of the BE nodes off the interface (default: traction-free).
     interface : sequence of (FE node, BE node), optional
         The shared nodes; default: every BE node that coincides with an FE
         node (within 1e-6 of the smallest BE element).
@@ -674,8 +676,6 @@ class Model(GroundModel):
     surface_depth : float or None
         z (mesh frame) of the ground surface, or None for a full space (then
         every receiver needs its z).
-    edge : {"rayleigh", "none"}
-        Treatment of the truncated ends of the BE mesh (as in bem25d).
 
     The receivers are FE nodes or points on the BE boundary (between BE nodes
     by the elements' shape functions).
@@ -695,16 +695,7 @@ class Model(GroundModel):
         from railvib.ground import bem25d
         if not isinstance(self.section, Section):
             v._fail("section", type(self.section).__name__, "must be a febe25d.Section")
-        if not isinstance(self.mesh, bem25d.Mesh):
-            v._fail("mesh", type(self.mesh).__name__, "must be a bem25d.Mesh")
-        mats = tuple(self.materials)
-        if len(mats) != len(self.mesh.domains):
-            v._fail("materials", len(mats), f"need one Layer per BE sub-domain ({len(self.mesh.domains)})")
-        for i, m in enumerate(mats):
-            if not isinstance(m, Layer):
-                v._fail(f"materials[{i}]", m, "must be a railvib.ground.Layer")
-            if m.loss_factor <= 0:
-                v._fail(f"materials[{i}].loss_factor", m.loss_factor, "must be > 0 (the wavenumber integral needs damping)")
+        mats = bem25d.checked_materials(self.mesh, self.materials, "the wavenumber integral needs damping")
         object.__setattr__(self, "materials", mats)
         v.one_of("edge", self.edge, ("rayleigh", "none"))
         nb = self.mesh.nodes.shape[0]
@@ -816,17 +807,13 @@ class Model(GroundModel):
 
     def _solve(self, freq, ks_list, outputs, loads):
         from railvib import _core as core
-        ms = self.mesh
+        from railvib.ground.bem25d import core_mesh
         bc = self.boundary_conditions
         assert bc is not None and self.interface is not None  # set by __post_init__
-        doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
-                for m, (idx, fl) in zip(self.materials, ms.domains)]
-        ke = self._edge_wavenumbers(freq)
         raw, info = core.febe25d_solve(
-            self.section.core, np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
-            np.ascontiguousarray(bc.ca), np.ascontiguousarray(bc.cb),
-            list(ms.truncated_ends), list(self.interface), loads, outputs,
-            np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
+            self.section.core, core_mesh(self.mesh, self.materials, bc), list(self.interface), loads, outputs,
+            np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list],
+            self._edge_wavenumbers(freq))
         return [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)], info
 
     def response_fk(self, f, k, x_unused=None, y=0.0, component: str = "zz", z=None):

@@ -5,21 +5,25 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::extract::{self, index};
 use crate::bem::green::Material;
 use crate::bem::solver::{Bc, DomainSpec, Model, Problem};
 
 /// One BE sub-domain: (cp, cs, rho, loss_factor, element indices, flipped flags).
 pub(crate) type DomainArg<'py> = (f64, f64, f64, f64, Vec<i64>, Vec<bool>);
 
-/// An index from Python checked against `0..n`: `name = value` and the valid
-/// range in the message (Python ints arrive as i64, so a negative index is
-/// this ValueError rather than an OverflowError).
-fn index(name: &str, value: i64, n: usize, what: &str) -> PyResult<usize> {
-    match usize::try_from(value) {
-        Ok(i) if i < n => Ok(i),
-        _ if n == 0 => Err(PyValueError::new_err(format!("{name} = {value}: there is no {what} (0 of them)"))),
-        _ => Err(PyValueError::new_err(format!("{name} = {value}: must be a {what} index in [0, {}]", n - 1))),
-    }
+/// The BE mesh of a binding call, a dict from `railvib.ground.bem25d.Mesh.core_args`:
+/// node coordinates (n, 2), elements (ne, 3) of node indices, the sub-domains,
+/// the boundary-condition coefficients (n, 3) and the truncated ends.
+#[derive(FromPyObject)]
+#[pyo3(from_item_all)]
+pub(crate) struct BeMeshArg<'py> {
+    nodes: PyReadonlyArray2<'py, f64>,
+    elements: PyReadonlyArray2<'py, i64>,
+    domains: Vec<DomainArg<'py>>,
+    bc_ca: PyReadonlyArray2<'py, Complex64>,
+    bc_cb: PyReadonlyArray2<'py, Complex64>,
+    truncated_ends: Vec<(i64, i64)>,
 }
 
 /// Solve a 2.5D BE model over (frequency, wavenumber) pairs.
@@ -27,16 +31,10 @@ fn index(name: &str, value: i64, n: usize, what: &str) -> PyResult<usize> {
 /// Returns (list over frequencies of complex arrays flattened as
 /// [k][output][component x,y,z][load], info dict with timing and sizes).
 #[pyfunction]
-#[pyo3(signature = (nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (mesh, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
 fn bem25d_solve<'py>(
     py: Python<'py>,
-    nodes: PyReadonlyArray2<'py, f64>,
-    elements: PyReadonlyArray2<'py, i64>,
-    domains: Vec<DomainArg<'py>>,
-    bc_ca: PyReadonlyArray2<'py, Complex64>,
-    bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
+    mesh: Bound<'py, PyDict>,
     loads: Vec<(i64, i64)>,
     outputs: Vec<(i64, f64)>,
     frequencies: PyReadonlyArray1<'py, f64>,
@@ -44,7 +42,7 @@ fn bem25d_solve<'py>(
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
     super::guarded("bem25d_solve", || {
-        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, loads, outputs)?;
+        let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, loads, outputs)?;
         let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
         let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
         let (res, timing, n_dof, sym, counts) = py.detach(move || -> Result<_, crate::error::RailvibError> {
@@ -69,17 +67,8 @@ fn bem25d_solve<'py>(
 }
 
 /// The BE problem from the binding's arguments (every index checked).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn problem_from_args(
-    nodes: PyReadonlyArray2<'_, f64>,
-    elements: PyReadonlyArray2<'_, i64>,
-    domains: Vec<DomainArg<'_>>,
-    bc_ca: PyReadonlyArray2<'_, Complex64>,
-    bc_cb: PyReadonlyArray2<'_, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
-    loads: Vec<(i64, i64)>,
-    outputs: Vec<(i64, f64)>,
-) -> PyResult<Problem> {
+pub(crate) fn problem_from_args(mesh: BeMeshArg<'_>, loads: Vec<(i64, i64)>, outputs: Vec<(i64, f64)>) -> PyResult<Problem> {
+    let BeMeshArg { nodes, elements, domains, bc_ca, bc_cb, truncated_ends } = mesh;
     let nodes = nodes.as_array();
     let elements = elements.as_array();
     let ca = bc_ca.as_array();

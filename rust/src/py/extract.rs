@@ -55,3 +55,14 @@ pub(crate) fn count(path: &str, key: &str, value: i64, lo: usize, hi: usize) -> 
         _ => Err(PyValueError::new_err(format!("{path}{key} = {value}: must be an integer in [{lo}, {hi}]"))),
     }
 }
+
+/// An index from Python checked against `0..n`: `name = value` and the valid
+/// range in the message (Python ints arrive as i64, so a negative index is
+/// this ValueError rather than an OverflowError).
+pub(crate) fn index(name: &str, value: i64, n: usize, what: &str) -> PyResult<usize> {
+    match usize::try_from(value) {
+        Ok(i) if i < n => Ok(i),
+        _ if n == 0 => Err(PyValueError::new_err(format!("{name} = {value}: there is no {what} (0 of them)"))),
+        _ => Err(PyValueError::new_err(format!("{name} = {value}: must be a {what} index in [0, {}]", n - 1))),
+    }
+}

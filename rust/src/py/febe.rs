@@ -1,35 +1,27 @@
 //! Bindings of the FE-BE coupled solver (`railvib.ground.febe25d.Model`).
 
-use numpy::{Complex64, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{Complex64, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use super::bem::{edge_wavenumbers_per_frequency, problem_from_args, DomainArg};
+use super::bem::{edge_wavenumbers_per_frequency, problem_from_args};
+use super::extract::{self, index};
 use super::fe25d::PyFe25dModel;
 use crate::febe::{Coupled, Load, Output};
 
-fn nonneg(name: &str, v: i64) -> PyResult<usize> {
-    usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v}: must be >= 0")))
-}
-
-/// Solve the FE section `fe` coupled to a BE mesh over (frequency,
-/// wavenumber) pairs.  `interface`: (FE node, BE node) pairs; `loads`:
+/// Solve the FE section `fe` coupled to the BE mesh `mesh` (the dict of
+/// `bem25d_solve`) over (frequency, wavenumber) pairs.  `interface`: (FE node, BE node) pairs; `loads`:
 /// ("fe" | "be", node, component); `outputs`: ("fe", node, 0, 0), ("be",
 /// element, xi, 0) or ("interior", sub-domain, y, z).  Returns (per frequency a complex array flattened as
 /// [k][output][component x,y,z][load], info dict).
 #[pyfunction]
-#[pyo3(signature = (fe, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, interface, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
+#[pyo3(signature = (fe, mesh, interface, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
 #[allow(clippy::too_many_arguments)]
 fn febe25d_solve<'py>(
     py: Python<'py>,
     fe: PyRef<'py, PyFe25dModel>,
-    nodes: PyReadonlyArray2<'py, f64>,
-    elements: PyReadonlyArray2<'py, i64>,
-    domains: Vec<DomainArg<'py>>,
-    bc_ca: PyReadonlyArray2<'py, Complex64>,
-    bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
+    mesh: Bound<'py, PyDict>,
     interface: Vec<(i64, i64)>,
     loads: Vec<(String, i64, i64)>,
     outputs: Vec<(String, i64, f64, f64)>,
@@ -38,13 +30,15 @@ fn febe25d_solve<'py>(
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
     super::guarded("febe25d_solve", || {
-        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, Vec::new(), Vec::new())?;
+        let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, Vec::new(), Vec::new())?;
+        let (n_fe, n_be, n_el, n_dom) = (fe.model.n_nodes(), problem.nodes.len(), problem.elements.len(), problem.domains.len());
         let interface = (interface.iter().enumerate())
-            .map(|(p, &(a, b))| Ok((nonneg(&format!("interface[{p}] FE node"), a)?, nonneg(&format!("interface[{p}] BE node"), b)?)))
+            .map(|(p, &(a, b))| Ok((index(&format!("interface[{p}] FE node"), a, n_fe, "node")?, index(&format!("interface[{p}] BE node"), b, n_be, "node")?)))
             .collect::<PyResult<Vec<_>>>()?;
         let loads = (loads.iter().enumerate())
             .map(|(l, (kind, n, c))| {
-                let (node, component) = (nonneg(&format!("loads[{l}] node"), *n)?, nonneg(&format!("loads[{l}] component"), *c)?);
+                let n_nodes = if kind == "be" { n_be } else { n_fe };
+                let (node, component) = (index(&format!("loads[{l}] node"), *n, n_nodes, "node")?, index(&format!("loads[{l}] component"), *c, 3, "component (0 x, 1 y, 2 z)")?);
                 match kind.as_str() {
                     "fe" => Ok(Load::Fe { node, component }),
                     "be" => Ok(Load::Be { node, component }),
@@ -54,7 +48,8 @@ fn febe25d_solve<'py>(
             .collect::<PyResult<Vec<_>>>()?;
         let outputs = (outputs.iter().enumerate())
             .map(|(o, (kind, i, xi, z))| {
-                let i_u = nonneg(&format!("outputs[{o}] index"), *i);
+                let (n, what) = match kind.as_str() { "fe" => (n_fe, "FE node"), "be" => (n_el, "BE element"), _ => (n_dom, "sub-domain") };
+                let i_u = index(&format!("outputs[{o}] index"), *i, n, what);
                 match kind.as_str() {
                     "fe" => Ok(Output::Fe { node: i_u? }),
                     "be" => Ok(Output::Be { element: i_u?, xi: *xi }),
@@ -73,7 +68,7 @@ fn febe25d_solve<'py>(
         })?;
         let info = py_dict!(py,
             "assembly_seconds" => timing.assembly,
-            "be_integral_seconds" => timing.be_integrals,
+            "be_integral_seconds" => timing.integrals,
             "fe_condensation_seconds" => timing.fe_condensation,
             "solve_seconds" => timing.solve,
             "pairs" => timing.pairs,
