@@ -5,15 +5,24 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use super::extract::index;
 use crate::fe25d::element::{Shape, SolidMaterial};
 use crate::fe25d::model::{Beam, FeModel, NodeMass, Section, SolidElement, Spring};
 
 /// (young, poisson, density, loss_factor)
 type MaterialArg = (f64, f64, f64, f64);
 /// (node, EI_z, EI_y, EA, mass per length, loss factor)
-type BeamArg = (usize, f64, f64, f64, f64, f64);
+type BeamArg = (i64, f64, f64, f64, f64, f64);
 /// (node_a, node_b or -1 for the ground, k_x, k_y, k_z, loss factor)
-type SpringArg = (usize, i64, f64, f64, f64, f64);
+type SpringArg = (i64, i64, f64, f64, f64, f64);
+
+/// The (node, component) pairs `pairs` of argument `name`, each index checked
+/// (nodes against `n_nodes`, components 0 x, 1 y, 2 z).
+fn node_components(name: &str, pairs: &[(i64, i64)], n_nodes: usize) -> PyResult<Vec<(usize, usize)>> {
+    (pairs.iter().enumerate())
+        .map(|(i, &(n, c))| Ok((index(&format!("{name}[{i}] node"), n, n_nodes, "node")?, index(&format!("{name}[{i}] component"), c, 3, "component (0 x, 1 y, 2 z)")?)))
+        .collect()
+}
 
 /// An assembled 2.5D FE section (matrices and symbolic LU kept between calls).
 #[pyclass(name = "Fe25dModel", module = "railvib._core", frozen)]
@@ -32,17 +41,18 @@ impl PyFe25dModel {
         py: Python<'_>,
         nodes: PyReadonlyArray2<'_, f64>,
         elements: Vec<Vec<i64>>,
-        element_materials: Vec<usize>,
+        element_materials: Vec<i64>,
         materials: Vec<MaterialArg>,
         beams: Vec<BeamArg>,
         springs: Vec<SpringArg>,
-        masses: Vec<(usize, f64)>,
-        fixed: Vec<(usize, usize)>,
+        masses: Vec<(i64, f64)>,
+        fixed: Vec<(i64, i64)>,
     ) -> PyResult<Self> {
         let nodes = nodes.as_array();
         if nodes.ncols() != 2 {
             return Err(PyValueError::new_err(format!("nodes: shape ({}, {}), must be (n, 2): (y, z)", nodes.nrows(), nodes.ncols())));
         }
+        let n_nodes = nodes.nrows();
         if element_materials.len() != elements.len() {
             return Err(PyValueError::new_err("element_materials: one material index per element"));
         }
@@ -53,26 +63,37 @@ impl PyFe25dModel {
                 6 => Shape::Tri6,
                 n => return Err(PyValueError::new_err(format!("elements[{i}] = {e:?}: {n} nodes, must be 8 (quadrilateral) or 6 (triangle)"))),
             };
-            let mut idx = Vec::with_capacity(e.len());
-            for &n in e {
-                if n < 0 {
-                    return Err(PyValueError::new_err(format!("elements[{i}] = {e:?}: node index {n} must be >= 0")));
-                }
-                idx.push(n as usize);
-            }
-            els.push(SolidElement { shape, nodes: idx, material: m });
+            let idx = (e.iter().enumerate())
+                .map(|(k, &n)| index(&format!("elements[{i}][{k}]"), n, n_nodes, "node"))
+                .collect::<PyResult<Vec<usize>>>()?;
+            let material = index(&format!("element_materials[{i}]"), m, materials.len(), "material")?;
+            els.push(SolidElement { shape, nodes: idx, material });
         }
+        let node = |name: String, n: i64| index(&name, n, n_nodes, "node");
+        let beams = (beams.into_iter().enumerate())
+            .map(|(i, (n, ez, ey, ea, m, eta))| Ok(Beam {
+                node: node(format!("beams[{i}] node"), n)?, bending_stiffness_z: ez, bending_stiffness_y: ey, axial_stiffness: ea, mass_per_length: m, loss_factor: eta,
+            }))
+            .collect::<PyResult<Vec<_>>>()?;
+        let springs = (springs.into_iter().enumerate())
+            .map(|(i, (a, b, kx, ky, kz, eta))| Ok(Spring {
+                node_a: node(format!("springs[{i}] node_a"), a)?,
+                node_b: if b == -1 { None } else { Some(node(format!("springs[{i}] node_b (-1: the ground)"), b)?) },
+                stiffness: [kx, ky, kz],
+                loss_factor: eta,
+            }))
+            .collect::<PyResult<Vec<_>>>()?;
+        let masses = (masses.into_iter().enumerate())
+            .map(|(i, (n, m))| Ok(NodeMass { node: node(format!("masses[{i}] node"), n)?, mass_per_length: m }))
+            .collect::<PyResult<Vec<_>>>()?;
+        let fixed = node_components("fixed", &fixed, n_nodes)?;
         let section = Section {
             nodes: nodes.rows().into_iter().map(|r| [r[0], r[1]]).collect(),
             materials: materials.into_iter().map(|(young, poisson, density, loss_factor)| SolidMaterial { young, poisson, density, loss_factor }).collect(),
             elements: els,
-            beams: beams.into_iter().map(|(node, ez, ey, ea, m, eta)| Beam {
-                node, bending_stiffness_z: ez, bending_stiffness_y: ey, axial_stiffness: ea, mass_per_length: m, loss_factor: eta,
-            }).collect(),
-            springs: springs.into_iter().map(|(a, b, kx, ky, kz, eta)| Spring {
-                node_a: a, node_b: if b < 0 { None } else { Some(b as usize) }, stiffness: [kx, ky, kz], loss_factor: eta,
-            }).collect(),
-            masses: masses.into_iter().map(|(node, m)| NodeMass { node, mass_per_length: m }).collect(),
+            beams,
+            springs,
+            masses,
             fixed,
         };
         let model = py.detach(move || FeModel::new(&section))?;
@@ -93,20 +114,23 @@ impl PyFe25dModel {
         py: Python<'py>,
         frequencies: PyReadonlyArray1<'py, f64>,
         wavenumbers: Vec<Vec<f64>>,
-        loads: Vec<(usize, usize)>,
-        outputs: Vec<(usize, usize)>,
+        loads: Vec<(i64, i64)>,
+        outputs: Vec<(i64, i64)>,
     ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
+        let loads = node_components("loads", &loads, self.model.n_nodes())?;
+        let outputs = node_components("outputs", &outputs, self.model.n_nodes())?;
         let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
         let model = &self.model;
         let (res, seconds) = py.detach(move || {
             let t0 = std::time::Instant::now();
             model.solve_grid(&omegas, &wavenumbers, &loads, &outputs).map(|r| (r, t0.elapsed().as_secs_f64()))
         })?;
-        let info = PyDict::new(py);
-        info.set_item("seconds", seconds)?;
-        info.set_item("pairs", res.iter().map(|v| v.len()).sum::<usize>())?;
-        info.set_item("n_dof", self.model.n_dof())?;
-        info.set_item("n_nonzeros", self.model.n_nonzeros())?;
+        let info = py_dict!(py,
+            "seconds" => seconds,
+            "pairs" => res.iter().map(|v| v.len()).sum::<usize>(),
+            "n_dof" => self.model.n_dof(),
+            "n_nonzeros" => self.model.n_nonzeros(),
+        );
         Ok((res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect(), info))
     }
 
