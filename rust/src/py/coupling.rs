@@ -12,13 +12,9 @@ use crate::error::RailvibError as CoreError;
 /// to fine frequency k of coarse interval `interval[k]` at fraction
 /// `fraction[k]` (see `railvib_core::coupling`).  Returns (n_receivers, n_f).
 #[pyfunction]
-fn interpolated_rank1_sum<'py>(
-    py: Python<'py>,
-    alpha: PyReadonlyArray3<'py, Complex64>,
-    interval: PyReadonlyArray1<'py, i64>,
-    fraction: PyReadonlyArray1<'py, f64>,
-    forces: PyReadonlyArray2<'py, Complex64>,
-) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+#[rustfmt::skip]
+fn interpolated_rank1_sum<'py>(py: Python<'py>, alpha: PyReadonlyArray3<'py, Complex64>, interval: PyReadonlyArray1<'py, i64>,
+                               fraction: PyReadonlyArray1<'py, f64>, forces: PyReadonlyArray2<'py, Complex64>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
     super::guarded("interpolated_rank1_sum", || {
         let dims = alpha.shape();
         let shape = Shape { n_grid: dims[0], n_receivers: dims[1], n_sleepers: dims[2] };
@@ -30,28 +26,22 @@ fn interpolated_rank1_sum<'py>(
         let alpha = alpha.as_slice()?;
         let fraction = fraction.as_slice()?;
         let forces = forces.as_slice()?;
-        let n_f = interval.len();
-        let v = py.detach(|| interpolated_rank1(alpha, shape, &interval, fraction, forces))?;
-        Ok(matrix(py, (shape.n_receivers, n_f), v)?)
+        let dims = (shape.n_receivers, interval.len());
+        detached_matrix(py, dims, || interpolated_rank1(alpha, shape, &interval, fraction, forces))
     })
 }
 
 /// Values at pair distances from a table on distance nodes (n_rows, n_nodes):
 /// `out[p, m] = sum_q weights[m, q] table[p, stencil[m] + q]`, (n_rows, n_pairs).
 #[pyfunction]
-fn lagrange_interpolate_rows<'py>(
-    py: Python<'py>,
-    table: PyReadonlyArray2<'py, Complex64>,
-    stencil: PyReadonlyArray1<'py, i64>,
-    weights: PyReadonlyArray2<'py, f64>,
-) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+#[rustfmt::skip]
+fn lagrange_interpolate_rows<'py>(py: Python<'py>, table: PyReadonlyArray2<'py, Complex64>, stencil: PyReadonlyArray1<'py, i64>,
+                                  weights: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
     super::guarded("lagrange_interpolate_rows", || {
         let (n_rows, n_nodes) = (table.shape()[0], table.shape()[1]);
         let stencil = nonnegative_indices("stencil", &stencil)?;
         let (table, weights) = (table.as_slice()?, weights.as_slice()?);
-        let n_pairs = stencil.len();
-        let v = py.detach(|| lagrange_rows(table, n_nodes, &stencil, weights))?;
-        Ok(matrix(py, (n_rows, n_pairs), v)?)
+        detached_matrix(py, (n_rows, stencil.len()), || lagrange_rows(table, n_nodes, &stencil, weights))
     })
 }
 
@@ -62,9 +52,15 @@ fn nonnegative_indices(name: &str, values: &PyReadonlyArray1<'_, i64>) -> PyResu
     Ok(indices.collect::<Result<_, _>>()?)
 }
 
-/// The row-major values `v` as a numpy array of shape `(rows, cols)`.
-fn matrix(py: Python<'_>, (rows, cols): (usize, usize), v: Vec<Complex64>) -> Result<Bound<'_, PyArray2<Complex64>>, CoreError> {
-    let v = Array2::from_shape_vec((rows, cols), v).map_err(|e| CoreError::System(format!("output shape: {e}")))?;
+/// The row-major values computed by `kernel` with the GIL released, as a
+/// numpy array of shape `dims` = (rows, cols).
+fn detached_matrix<'py>(
+    py: Python<'py>,
+    dims: (usize, usize),
+    kernel: impl FnOnce() -> Result<Vec<Complex64>, CoreError> + Send,
+) -> PyResult<Bound<'py, PyArray2<Complex64>>> {
+    let v = py.detach(kernel)?;
+    let v = Array2::from_shape_vec(dims, v).map_err(|e| CoreError::System(format!("output shape: {e}")))?;
     Ok(v.into_pyarray(py))
 }
 
