@@ -1,7 +1,8 @@
 r"""Reference solution: a thick elastic cylinder welded to an elastic full space, 2.5D.
 
 The formulation behind the Pipe-in-Pipe model (Forrest & Hunt, J. Sound Vib. 294, 2006),
-written out here independently of railvib so that the 2.5D FE-BE tunnel can be checked
+written out here independently of railvib (but for the quadrature of the inverse
+transform, see ``k_grid``) so that the 2.5D FE-BE tunnel can be checked
 against it.  Everything is in SI units.
 
 Geometry and conventions
@@ -307,33 +308,18 @@ class PipFullSpace:
         (m) from the load point to a receiver (the integrand decays as exp(-k d) beyond the
         soil's wavenumbers).  Default k_max = 1.5 ks + min(20, 40 / d_min) rad/m.
 
-        This is the panel scheme of ``railvib.ground.febe25d.wavenumber_panels`` (the same
-        panels and taper), written out here so that the reference imports nothing from the
-        package; its defaults are finer (8 Gauss nodes, 24 fine panels against 4 and 20), so
-        that a grid too coarse in the package does not cancel in the comparison.
+        The quadrature of the inverse transform is the package's panel scheme
+        (``railvib.ground.febe25d.wavenumber_panels``, the one thing this reference takes
+        from railvib: it checks the per-wavenumber physics, not the quadrature), on the
+        soil's damped shear wavenumber Re(ks) and with finer defaults (8 Gauss nodes, 24
+        fine panels against 4 and 20), so that a grid too coarse in the package does not
+        cancel in the comparison.
         """
-        ks = float(np.real(self.soil.wavenumbers(2 * np.pi * f)[1]))
-        k1 = 1.5 * ks
-        if k_max is None:
-            k_max = k1 + min(20.0, 40.0 / max(d_min, 1e-9))
-        xg, wg = np.polynomial.legendre.leggauss(nodes)
-        # fine panels where the soil's and lining's waves are; growing panels beyond,
-        # at most 0.8 of a period of cos(k x) and 0.5 rad/m wide
-        edges = [np.linspace(0.0, k1, fine_panels + 1)]
-        h_cap = min(0.5, 0.8 * 2 * np.pi / max(abs(x_max), 1e-9))
-        kc, h = k1, ks / 4
-        while kc < k_max:
-            h = min(h * 1.3, h_cap)
-            kc = min(kc + h, k_max)
-            edges.append([kc])
-        e = np.concatenate(edges)
-        lo, hi = e[:-1, None], e[1:, None]
-        kk = (0.5 * (hi - lo) * xg + 0.5 * (hi + lo)).ravel()
-        ww = (0.5 * (hi - lo) * wg).ravel()
-        kt = k1 + 0.6 * (k_max - k1)
-        taper = np.where(kk <= kt, 1.0,
-                         0.5 * (1 + np.cos(np.pi * np.clip((kk - kt) / (k_max - kt), 0, 1))))
-        return kk, ww * taper
+        from railvib.ground.febe25d import wavenumber_panels
+        omega = 2 * np.pi * f
+        ks = float(np.real(self.soil.wavenumbers(omega)[1]))
+        return wavenumber_panels(f, omega / ks, x_max=x_max, d_min=d_min, k_max=k_max,
+                                 nodes=nodes, fine_panels=fine_panels)
 
     # ------------------------------------------------------------------ responses
     def _load_coefficients(self, n, kk, load, patch):
