@@ -205,43 +205,30 @@ def criteria_rows(run) -> list[CriterionRow]:
     return rows
 
 
+def _definition_templates() -> dict[str, str]:
+    """The sentence templates of ``criteria_definitions.toml`` (beside this module)."""
+    from importlib import resources
+
+    from railvib.scenario.load import _parse
+    text = resources.files("railvib.report").joinpath("criteria_definitions.toml").read_text(encoding="utf-8")
+    return _parse(text, "railvib/report/criteria_definitions.toml")
+
+
 def criteria_definitions(run, basis: str) -> dict[str, str]:
     """One sentence per criterion of ``run``: what is averaged over what.
     ``basis``: the basis of the band levels in words (e.g. "normalised to the
-    passage time t_v")."""
+    passage time t_v").  The sentences are the templates of
+    ``criteria_definitions.toml``; a criterion without one says its own
+    ``description``."""
     a = run.scenario.analysis
     b = run.response.bands
-    band_range = f"{b.nominal[0]:g}-{b.nominal[-1]:g} Hz"
-    out = {}
-    for cname, c in run.criteria.items():
-        if cname == "iso2631_1989":
-            out[cname] = (f"The largest ratio, over the third-octave bands of 1-80 Hz, of the receiver's "
-                          f"r.m.s. velocity ({basis}) to the ISO 2631-2:1989 base curve ({a.iso2631_axis} "
-                          f"axis): the curve factor, against the multiplying factor {_factor(a):g} of the "
-                          f"scenario; the margin is 20 log10(factor / limit).")
-        elif cname == "fta":
-            out[cname] = (f"The overall r.m.s. velocity level (the band energies of {band_range} summed, "
-                          f"{basis}) in VdB re 1 micro-inch/s (2.54e-8 m/s) against the FTA limit for "
-                          f"{a.fta_category.replace('_', ' ')}, {a.fta_events} events; beside it the "
-                          f"maximum of the 1 s exponential running r.m.s. of the velocity history "
-                          f"(the FTA's maximum r.m.s. level).")
-        elif cname == "iso2631_wm":
-            out[cname] = (f"The r.m.s. of the acceleration weighted by Wm (ISO 2631-2:2003) over {band_range}, "
-                          f"{basis}; the multiplying factor is that value over "
-                          f"{ISO2631_WM_BASE_VALUE * 1e3:g} mm/s² (the base curve's flat range, 4-8 Hz). "
-                          f"The standard sets no limit.")
-        elif cname == "din4150":
-            out[cname] = ("The maximum over the record of the KB-weighted velocity's running r.m.s. with "
-                          "tau = 0.125 s (DIN 4150-2 KB_Fmax), from the receiver's velocity history; "
-                          "no limit is set here (DIN 4150-2's A_u, A_o, A_r depend on the area and the "
-                          "time of day).")
-        elif cname == "vdv":
-            out[cname] = ("The fourth root of the integral over the whole record of the fourth power of "
-                          "the Wb-weighted acceleration (vibration dose value, BS 6841 / ISO 2631-1), "
-                          "for one pass-by; no limit is set here.")
-        else:
-            out[cname] = c.get("description", "")
-    return out
+    fields = {"basis": basis, "band_range": f"{b.nominal[0]:g}-{b.nominal[-1]:g} Hz",
+              "axis": a.iso2631_axis, "factor": _factor(a),
+              "fta_category": a.fta_category.replace("_", " "), "fta_events": a.fta_events,
+              "wm_base_mm_s2": ISO2631_WM_BASE_VALUE * 1e3}
+    templates = _definition_templates()
+    return {cname: templates[cname].format(**fields) if cname in templates else c.get("description", "")
+            for cname, c in run.criteria.items()}
 
 
 # ---------------------------------------------------------------- the cache
