@@ -45,48 +45,28 @@ def _error(text):
     return info.value.errors[0]
 
 
-def test_unknown_key_path_says_did_you_mean():
-    # (two values: the unknown key is said once, not once per value)
-    msg = _error(BASE + '[grid]\n"train.sped" = [10.0, 20.0]\n')
-    assert "'sped'" in msg and "did you mean 'speed'" in msg and "grid" in msg
+@pytest.mark.parametrize("study, words", [
+    # an unknown key path, with two values: said once, not once per value
+    ('[grid]\n"train.sped" = [10.0, 20.0]\n', ("'sped'", "did you mean 'speed'", "grid")),
+    ('[grid]\n"trak.pad.stiffness" = [1e8]\n', ("'trak'", "did you mean 'track'")),
+    ('[grid]\n"train.speed" = ["fast", 10.0]\n', ('grid."train.speed" = \'fast\'', "a number", "not a string")),
+    ('[cases]\n"roughness.seed" = [1.5]\n', ("roughness.seed", "an integer")),
+    ("[grid]\n", ("grid: is empty",)),
+    ('[grid]\n"train.speed" = []\n', ("list is empty",)),
+    ('[cases]\n"train.speed" = [10.0, 12.0]\n"roughness.seed" = [1]\n',
+     ("one length", "'train.speed': 2", "'roughness.seed': 1")),
+    ('[grid]\n"train.speed" = [10.0, 300.0]\n', ("case 1 (train.speed = 300)", "Rayleigh-wave speed")),
+    ('[set]\n"train.speed" = 10.0\n[grid]\n"train.speed" = [12.0]\n', ("already given in [set]",)),
+], ids=["unknown-key", "unknown-section", "wrong-type", "wrong-type-int", "empty-grid", "empty-list",
+        "case-lengths", "case-refused", "varied-twice"])
+def test_a_bad_study_gets_one_clear_message(study, words):
+    msg = _error(BASE + study)
+    for w in words:
+        assert w in msg, (w, msg)
 
 
-def test_unknown_section_says_did_you_mean():
-    msg = _error(BASE + '[grid]\n"trak.pad.stiffness" = [1e8]\n')
-    assert "'trak'" in msg and "did you mean 'track'" in msg
-
-
-def test_wrong_type_for_the_key():
-    msg = _error(BASE + '[grid]\n"train.speed" = ["fast", 10.0]\n')
-    assert msg.startswith('grid."train.speed" = \'fast\'') and "a number" in msg and "not a string" in msg
-
-
-def test_wrong_type_int_key():
-    msg = _error(BASE + '[cases]\n"roughness.seed" = [1.5]\n')
-    assert "roughness.seed" in msg and "an integer" in msg
-
-
-def test_empty_grid():
-    assert "grid: is empty" in _error(BASE + "[grid]\n")
-
-
-def test_empty_list_in_grid():
-    assert "list is empty" in _error(BASE + '[grid]\n"train.speed" = []\n')
-
-
-def test_cases_lists_of_different_lengths():
-    msg = _error(BASE + '[cases]\n"train.speed" = [10.0, 12.0]\n"roughness.seed" = [1]\n')
-    assert "one length" in msg and "'train.speed': 2" in msg and "'roughness.seed': 1" in msg
-
-
-def test_a_case_refused_by_the_scenario_names_its_parameters():
-    msg = _error(BASE + '[grid]\n"train.speed" = [10.0, 300.0]\n')
-    assert "case 1 (train.speed = 300)" in msg and "Rayleigh-wave speed" in msg
-
-
-def test_a_key_varied_twice():
-    msg = _error(BASE + '[set]\n"train.speed" = 10.0\n[grid]\n"train.speed" = [12.0]\n')
-    assert "already given in [set]" in msg
+def test_the_wrong_type_message_starts_with_the_key_path():
+    assert _error(BASE + '[grid]\n"train.speed" = ["fast", 10.0]\n').startswith('grid."train.speed" = \'fast\'')
 
 
 def test_unknown_top_level_key_and_missing_base():
