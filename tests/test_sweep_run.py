@@ -310,3 +310,27 @@ def test_a_grid_of_names_zipped_cases_and_realisations_in_the_netcdf_file(base, 
         assert list(nc.variables["roughness.seed"][:]) == [3.0, 4.0]
         assert np.array_equal(grid[1, 0, 0], np.array(result.cases[2].band_levels_passage))
     assert len((tmp_path / "out" / "realisations.csv").read_text().splitlines()) == 1 + 2 * 2
+
+
+def test_the_frequency_plan_neither_transforms_the_forces_nor_builds_the_roughness(base, monkeypatch):
+    """The plan asks only what the ground will be asked for: the force spectrum's transform
+    (the coupling's) and the roughness spectrum (the pass-by's) are not repeated there."""
+    from railvib import hybrid, roughness
+    from railvib.sweep import execute as ex
+    from railvib.sweep.cache import passby_key
+
+    study = sweep.load_study(study_text(base, '"train.speed" = [13.9]'))
+    case = study.cases[0]
+    pb = ex.passby_task(case.scenario, passby_key(case.scenario), None)
+    calls = []
+    real_fft, real_ore = hybrid.force_spectra, roughness.ore_spectrum
+    monkeypatch.setattr(hybrid, "force_spectra", lambda *a, **k: calls.append("fft") or real_fft(*a, **k))
+    monkeypatch.setattr(roughness, "ore_spectrum", lambda *a, **k: calls.append("ore") or real_ore(*a, **k))
+    plan = ex.frequencies_task(pb, case.scenario)
+    assert calls == []
+    # ... and it plans the frequencies the coupling then asks for: the coupling on the planned
+    # table succeeds (the tabulated ground refuses any frequency or position not planned).
+    table = ex.ground_task(case.scenario, [plan], None)
+    result = ex.coupling_task(pb, table, case.scenario, 0, case.key, case.parameters)
+    assert calls.count("fft") == 1
+    assert np.all(np.isfinite(result.band_levels))

@@ -60,6 +60,7 @@ from railvib import spectra
 __all__ = [
     "record_duration",
     "force_spectra",
+    "force_spectrum_frequencies",
     "one_sided_weights",
     "cross_spectral_matrix",
     "averaged_cross_spectral_matrix",
@@ -136,11 +137,7 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
         raise ValueError(f"forces: array of shape {x.shape}: must be (n_time,) or (n_sleepers, n_time)")
     if x.shape[-1] != t.size:
         raise ValueError(f"forces: last axis has {x.shape[-1]} samples, time has {t.size}")
-    if n_fft is None:
-        n_fft = 1 << int(np.ceil(np.log2(t.size)))
-    n_fft = v.positive_int("n_fft", n_fft)
-    if n_fft < t.size:
-        raise ValueError(f"n_fft = {n_fft!r}: must be >= n_time = {t.size}")
+    n_fft = _fft_length(t.size, n_fft)
     v.one_of("sided", sided, ("one", "two"))
     f = np.fft.rfftfreq(n_fft, dt)
     # Frequency-major in memory (the sleepers contiguous for each frequency,
@@ -150,6 +147,24 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
     scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
     F *= scale
     return f, F
+
+
+def _fft_length(n_time: int, n_fft: int | None) -> int:
+    """The FFT length of :func:`force_spectra`: ``n_fft`` checked (>= n_time), default the
+    next power of two >= n_time."""
+    if n_fft is None:
+        n_fft = 1 << int(np.ceil(np.log2(n_time)))
+    n_fft = v.positive_int("n_fft", n_fft)
+    if n_fft < n_time:
+        raise ValueError(f"n_fft = {n_fft!r}: must be >= n_time = {n_time}")
+    return n_fft
+
+
+def force_spectrum_frequencies(time: ArrayLike, n_fft: int | None = None) -> np.ndarray:
+    """The frequencies of :func:`force_spectra` ``(time, forces, n_fft)``, Hz (the same
+    array, bit for bit), without the transform."""
+    t, dt = _uniform_time(time)
+    return np.fft.rfftfreq(_fft_length(t.size, n_fft), dt)
 
 
 #: Largest number of copies on either side accepted by :func:`replicate_sleeper_forces`.
@@ -1662,7 +1677,9 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
         T = record_duration(time)
     if n_fft is None:
         n_fft = 1 << int(np.ceil(np.log2(2 * time.size)))
-    f_all, F_all = force_spectra(time, forces, n_fft=n_fft)
+    # The spectrum's frequencies now, the transform after the ground evaluation: what the
+    # ground is asked for does not depend on the forces (a study plans its grounds so).
+    f_all = force_spectrum_frequencies(time, n_fft)
     n_f_all = f_all.size
     if bands.upper[-1] > f_all[-1]:
         raise ValueError(f"fmax = {fmax!r}: the top band reaches {bands.upper[-1]:.1f} Hz, above the "
@@ -1671,14 +1688,13 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
     if sel.size < 2:
         raise ValueError(f"passby.time: record too short ({T} s) to resolve {fmin}-{fmax} Hz")
     f = f_all[sel]
-    F = F_all[:, sel]
-    del F_all, f_all  # the whole spectrum is large (n_sleepers x n_fft / 2)
     # Before the (long) ground evaluation: every band needs a spectral line.
     require_band_frequencies(f, bands)
     grid, source = coarse_ground_receptances(
         ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
         frequency_step=ground_frequency_step, distance_step=ground_distance_step, progress=progress,
         executor=executor, cache=cache)
+    F = force_spectra(time, forces, n_fft=n_fft)[1][:, sel]  # (the whole spectrum is large)
     # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
     # S_ww = |V|^2 / T, as receiver_psd(method="rank1"), the mobilities
     # interpolated from the ground's grid inside the kernel.

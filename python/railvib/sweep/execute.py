@@ -272,7 +272,7 @@ def frequencies_task(pb, scenario):
         return pb
     rec = _RecordingExecutor()
     try:
-        built = sc.build(scenario)
+        built = sc.build(_without_roughness(scenario))
         with warnings.catch_warnings():  # the coupling task warns, once
             warnings.simplefilter("ignore")
             hybrid.receiver_response(pb.passby, _PairGround(built.ground), built.receiver_xy, executor=rec,
@@ -282,6 +282,15 @@ def frequencies_task(pb, scenario):
     except Exception as exc:
         return _Failed.of("coupling", exc)
     return _Failed("coupling: the coupling did not ask the ground for any frequency")
+
+
+def _without_roughness(scenario):
+    """The scenario with a smooth rail: what a frequency plan builds (the plan asks the
+    pass-by already computed, the train, the receivers and the ground, never the roughness
+    spectrum, whose construction is the bulk of building a scenario)."""
+    import dataclasses
+
+    return dataclasses.replace(scenario, roughness=dataclasses.replace(scenario.roughness, preset="none"))
 
 
 @dataclass(frozen=True)
