@@ -98,3 +98,48 @@ def test_a_scheduler_and_two_worker_processes_give_the_same_results(files, local
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+def _entries(folder):
+    return sorted(p.name for p in folder.iterdir() if not p.name.startswith("."))
+
+
+def test_cache_size_evicts_the_least_recently_used_entries_beyond_the_limit(files, local_run, tmp_path):
+    from railvib.sweep import StudyCache
+
+    full = files / "cache"  # the same study without a limit
+    full_size = StudyCache(full).size_bytes()
+    full_entries = _entries(full)
+    assert len([n for n in full_entries if n.startswith("passby-") and n.endswith(".npz")]) == 2
+    limit = full_size // 2
+    cache = tmp_path / "cache"
+    assert main(["sweep", str(files / "study.toml"), "--out", str(tmp_path / "out"), "--workers", "1",
+                 "--cache", str(cache), "--cache-size", str(limit), "--quiet"]) == 0
+    kept = _entries(cache)
+    assert StudyCache(cache).size_bytes() <= limit < full_size
+    assert set(kept) < set(full_entries)  # some entries evicted, no other file
+    # The case results, written last, are the most recently used: they stay.
+    assert {n for n in full_entries if n.startswith("case-")} <= set(kept)
+    assert _records(tmp_path / "out") == _records(local_run[1])  # the results do not change
+
+
+@pytest.mark.parametrize("value", ["5XB", "-1MB", "0", "lots"])
+def test_a_bad_cache_size_names_the_flag_the_value_and_what_is_allowed(files, capsys, value):
+    assert main(["sweep", str(files / "study.toml"), "--out", str(files / "never"), "--cache",
+                 str(files / "c2"), f"--cache-size={value}"]) == 2
+    err = capsys.readouterr().err
+    assert f"--cache-size '{value}': must be a size > 0 such as 500MB, 2GB" in err and "KiB" in err
+    assert not (files / "never").exists()
+
+
+def test_cache_size_units():
+    from railvib.sweep.command import parse_size
+
+    assert [parse_size(t) for t in ("500MB", "2GB", "1.5GiB", "4096", "1e6", "64 kB")] == [
+        500_000_000, 2_000_000_000, 3 * 2**29, 4096, 1_000_000, 64_000]
+    with pytest.raises(ValueError, match="needs --cache DIR"):
+        from railvib.sweep.command import _run
+        import argparse
+
+        _run(argparse.Namespace(workers=None, scheduler=None, study="x.toml", cache=None, cache_size="1GB",
+                                out="o", quiet=True), 0, 1)

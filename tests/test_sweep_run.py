@@ -1,6 +1,7 @@
 """Running studies on dask.distributed: shared work computed once, the cache, resuming,
 failures, and identical results whatever the number of workers."""
 
+import importlib.util
 import json
 import shutil
 import time
@@ -310,6 +311,10 @@ def test_a_grid_of_names_zipped_cases_and_realisations_in_the_netcdf_file(base, 
         assert list(nc.variables["roughness.seed"][:]) == [3.0, 4.0]
         assert np.array_equal(grid[1, 0, 0], np.array(result.cases[2].band_levels_passage))
     assert len((tmp_path / "out" / "realisations.csv").read_text().splitlines()) == 1 + 2 * 2
+    if importlib.util.find_spec("pyarrow") is not None:
+        means = _assert_parquet_equals_csv(tmp_path / "out" / "realisations.csv",
+                                           tmp_path / "out" / "realisations.parquet")
+        assert str(means.schema.field("realisations").type) == "int64"
 
 
 def test_the_frequency_plan_neither_transforms_the_forces_nor_builds_the_roughness(base, monkeypatch):
@@ -334,3 +339,68 @@ def test_the_frequency_plan_neither_transforms_the_forces_nor_builds_the_roughne
     result = ex.coupling_task(pb, table, case.scenario, 0, case.key, case.parameters)
     assert calls.count("fft") == 1
     assert np.all(np.isfinite(result.band_levels))
+
+
+def _csv_table(path):
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header = [(h.split(" [", 1)[0], h.split(" [", 1)[1][:-1] if " [" in h else "") for h in rows[0]]
+    return header, rows[1:]
+
+
+def _assert_parquet_equals_csv(csv_path, parquet_path):
+    """The same columns (names, units), rows and values (each value written as the CSV
+    writes it: 10 significant digits; an empty field a level of -inf dB)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from railvib.io import _format
+
+    header, rows = _csv_table(csv_path)
+    table = pq.read_table(parquet_path)
+    assert [(f.name, f.metadata[b"unit"].decode()) for f in table.schema] == header
+    assert table.num_rows == len(rows) > 0
+    for j, f in enumerate(table.schema):
+        values = table.column(j).to_pylist()
+        cells = [r[j] for r in rows]
+        if pa.types.is_string(f.type):
+            assert values == cells, f.name
+        elif pa.types.is_int64(f.type):
+            assert [str(float(v)) for v in values] == [str(float(c)) for c in cells], f.name
+        else:
+            assert pa.types.is_float64(f.type), (f.name, f.type)
+            assert [_format(v) for v in values] == cells, f.name
+    return table
+
+
+def test_the_parquet_tables_equal_the_csv_tables(first):
+    pytest.importorskip("pyarrow")
+    study, result, folder = first
+    out = folder / "out"
+    cases = _assert_parquet_equals_csv(out / "cases.csv", out / "cases.parquet")
+    bands = _assert_parquet_equals_csv(out / "bands.csv", out / "bands.parquet")
+    types = {f.name: str(f.type) for f in cases.schema}
+    assert types["case"] == "int64" and types["receiver"] == "string"
+    assert types["train.speed"] == types["overall_level"] == "double"
+    assert cases.schema.field("train.speed").metadata[b"unit"] == b"m/s"
+    assert cases.column("case").to_pylist() == [0, 0, 1, 1, 2, 2]
+    assert bands.num_rows == 3 * 2 * len(result.cases[0].band_nominal)
+    # every bit of the levels (the CSV has 10 digits): the judged basis, case 0, first receiver
+    from railvib.sweep.outputs import _judged
+
+    n_b = len(result.cases[0].band_nominal)
+    assert bands.column("velocity_level").to_pylist()[:n_b] == list(_judged(result.cases[0])[0])
+
+
+def test_without_pyarrow_the_csv_tables_are_written_and_the_parquet_ones_said_missing(first, tmp_path,
+                                                                                      monkeypatch):
+    from railvib.sweep import outputs
+
+    study, result, _ = first
+    monkeypatch.setattr(outputs, "parquet_available", lambda: False)
+    out = result.write(tmp_path / "out")
+    assert (out / "cases.csv").is_file() and not list(out.glob("*.parquet"))
+    notes = json.loads((out / "study.json").read_text())["notes"]
+    assert notes == [outputs.NO_PARQUET] and "pyarrow is not installed" in notes[0]

@@ -9,8 +9,11 @@ Files written to the output folder (:func:`write_study`):
 - ``bands.csv``: a row per case x receiver x third-octave band: the varied parameters,
   the receiver, the band and the velocity levels (the judged basis, over T, normalised
   to t_v) and the acceleration level;
-- ``cases.parquet`` and ``bands.parquet``: the same tables, only when ``pyarrow`` is
-  installed;
+- ``cases.parquet``, ``bands.parquet`` (and ``realisations.parquet``): the same tables
+  (the same column names without the unit, which each field's metadata holds as
+  ``unit``; counts as int64, labels as strings), only when ``pyarrow`` is installed
+  (``pip install 'railvib[parquet]'``); without it ``study.json``'s ``notes`` and the
+  command say so;
 - ``study.nc``: netCDF-3 (CF-style, readable by ``xarray.open_dataset``): dimensions
   ``case``, ``receiver``, ``band``; the varied parameters as variables of ``case``
   with their units; the levels, overall levels and criteria margins; and
@@ -203,13 +206,51 @@ def _replace_atomically(path: Path, write) -> None:
         raise
 
 
+#: Columns of the tables that count things (written as integers to Parquet).
+_COUNT_COLUMNS = ("case", "realisations")
+
+
+def _is_integer_key(path: str) -> bool:
+    from railvib.sweep.study import resolve_key
+
+    try:
+        return resolve_key(path)[0].kind == "int"
+    except ValueError:
+        return False
+
+
+def parquet_available() -> bool:
+    """Whether ``pyarrow`` is importable (the Parquet tables are written only then)."""
+    return importlib.util.find_spec("pyarrow") is not None
+
+
+#: Said in study.json and on the terminal when pyarrow is missing.
+NO_PARQUET = ("the Parquet tables (cases.parquet, bands.parquet, realisations.parquet) were not written: "
+              "pyarrow is not installed (pip install 'railvib[parquet]'); the CSV tables hold the same data")
+
+
 def _parquet(path: Path, cols: list) -> None:
+    """The columns of a CSV table as a Parquet file: the same names without the unit, the unit
+    in each field's metadata (``unit``), labels as strings, counts (case index, realisations,
+    an integer key such as ``roughness.seed``) as int64, the rest float64 (a level of -inf dB,
+    an empty CSV field, stays -inf)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.table({name: list(values) if isinstance(values, list) else np.asarray(values)
-                      for name, _, values in cols})
-    pq.write_table(table, path)
+    fields, arrays = [], []
+    for name, unit, values in cols:
+        if isinstance(values, list) and all(isinstance(v, str) for v in values):
+            array = pa.array(values, type=pa.string())
+        else:
+            numbers = np.asarray(values, dtype=float)
+            integral = bool(np.all(np.isfinite(numbers)) and np.all(numbers == np.round(numbers)))
+            if integral and (name in _COUNT_COLUMNS or _is_integer_key(name)):
+                array = pa.array(numbers.astype(np.int64), type=pa.int64())
+            else:
+                array = pa.array(numbers, type=pa.float64())
+        fields.append(pa.field(name, array.type, metadata={"unit": unit}))
+        arrays.append(array)
+    pq.write_table(pa.Table.from_arrays(arrays, schema=pa.schema(fields)), path)
 
 
 def write_study(result, out_dir) -> Path:
@@ -218,15 +259,13 @@ def write_study(result, out_dir) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     cases, bands = case_columns(result), band_columns(result)
     if cases:
-        _replace_atomically(out / "cases.csv", lambda p: write_csv(p, cases))
-        _replace_atomically(out / "bands.csv", lambda p: write_csv(p, bands))
-        if importlib.util.find_spec("pyarrow") is not None:
-            _replace_atomically(out / "cases.parquet", lambda p: _parquet(p, cases))
-            _replace_atomically(out / "bands.parquet", lambda p: _parquet(p, bands))
-        _replace_atomically(out / "study.nc", lambda p: write_netcdf(p, result))
         means = realisation_columns(result)
-        if means:
-            _replace_atomically(out / "realisations.csv", lambda p: write_csv(p, means))
+        tables = {"cases": cases, "bands": bands, **({"realisations": means} if means else {})}
+        for stem, cols in tables.items():
+            _replace_atomically(out / f"{stem}.csv", lambda p, cols=cols: write_csv(p, cols))
+            if parquet_available():
+                _replace_atomically(out / f"{stem}.parquet", lambda p, cols=cols: _parquet(p, cols))
+        _replace_atomically(out / "study.nc", lambda p: write_netcdf(p, result))
     figures = _write_figures(result, out) if cases else []
     _replace_atomically(out / "study.html", lambda p: p.write_text(_html(result, figures), encoding="utf-8"))
     _replace_atomically(out / "study.json", lambda p: write_json(p, _summary(result)))
@@ -243,6 +282,7 @@ def _summary(result) -> dict:
             "failures": [{"case": f.index, "parameters": f.parameters, "label": labels.get(f.index, ""),
                           "error": f.error} for f in result.failures],
             "corrupted_cache_entries": result.corrupted, "seconds": result.seconds,
+            "notes": [] if parquet_available() else [NO_PARQUET],
             "study_toml": result.study.text}
 
 
