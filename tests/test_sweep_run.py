@@ -307,9 +307,28 @@ def test_a_grid_of_names_zipped_cases_and_realisations_in_the_netcdf_file(base, 
     with netcdf_file(tmp_path / "out" / "study.nc", "r", mmap=False) as nc:
         grid = nc.variables["velocity_level_grid"]
         assert grid.dimensions == ("ground.preset", "cases", "roughness.seed", "receiver", "band")
-        assert [b"".join(row).decode() for row in nc.variables["ground.preset_value"][:]] == ["soft", "stiff"]
+        assert [b"".join(row).decode() for row in nc.variables["ground.preset"][:]] == ["soft", "stiff"]
         assert list(nc.variables["roughness.seed"][:]) == [3.0, 4.0]
         assert np.array_equal(grid[1, 0, 0], np.array(result.cases[2].band_levels_passage))
+    header, rows = _csv_table(tmp_path / "out" / "cases.csv")  # the names as they are, unquoted
+    assert [r[[h[0] for h in header].index("ground.preset")] for r in rows] == ["soft"] * 4 + ["stiff"] * 4
+    # Read as a user would, with xarray: every varied parameter a named coordinate with its
+    # values, the string one as labels to select by.
+    xr = pytest.importorskip("xarray")
+    with xr.open_dataset(tmp_path / "out" / "study.nc") as ds:
+        levels = ds["velocity_level_grid"]
+        assert levels.dims == ("ground.preset", "cases", "roughness.seed", "receiver", "band")
+        assert {"ground.preset", "roughness.seed"} <= set(ds.indexes)
+        assert ds["ground.preset"].values.tolist() == ["soft", "stiff"]
+        assert ds["roughness.seed"].values.tolist() == [3.0, 4.0]
+        assert "train.speed" in levels.coords and levels["train.speed"].dims == ("cases",)
+        assert levels["train.speed"].values.tolist() == [12.0] and ds["train.speed"].units == "m/s"
+        stiff = levels.sel({"ground.preset": "stiff", "roughness.seed": 3.0}).isel(cases=0)
+        assert np.array_equal(stiff.values, np.array(result.cases[2].band_levels_passage))
+        # and along the case dimension, the string parameter as labels too
+        by_case = {ds[v].long_name: ds[v].values.tolist() for v in ds.data_vars if v.startswith("parameter_")}
+        assert by_case["ground.preset"] == ["soft", "soft", "stiff", "stiff"]
+        assert by_case["train.speed"] == [12.0] * 4
     assert len((tmp_path / "out" / "realisations.csv").read_text().splitlines()) == 1 + 2 * 2
     if importlib.util.find_spec("pyarrow") is not None:
         means = _assert_parquet_equals_csv(tmp_path / "out" / "realisations.csv",

@@ -16,10 +16,13 @@ Files written to the output folder (:func:`write_study`):
   command say so;
 - ``study.nc``: netCDF-3 (CF-style, readable by ``xarray.open_dataset``): dimensions
   ``case``, ``receiver``, ``band``; the varied parameters as variables of ``case``
-  with their units; the levels, overall levels and criteria margins; and
-  ``velocity_level_grid`` on the study's own dimensions (one per grid key path, with
-  its values as coordinate and its unit, ``cases`` for the zipped lists,
-  ``roughness.seed`` for the realisations), receiver and band;
+  (``parameter_<k>``, ``long_name`` the key path) with their units, or text labels;
+  the levels, overall levels and criteria margins; and ``velocity_level_grid`` on the
+  study's own dimensions: one per grid key path, named by it, with its values as the
+  dimension's coordinate (numbers with their unit, or text labels such as ground
+  preset names: strings in xarray), ``cases`` for the zipped lists (each zipped key
+  path a coordinate along it) and ``roughness.seed`` for the realisations; then
+  receiver and band;
 - ``study.html`` with ``level_vs_<parameter>.png``: the overall level of each receiver
   against each numeric varied parameter, and a table of the worst cases;
 - ``realisations.csv`` (a study with ``realisations``): a row per case x receiver with
@@ -60,11 +63,14 @@ def _unit(path: str) -> str:
 
 
 def _param_value(value):
-    """A parameter as a table cell: a number, or text for lists and strings."""
+    """A parameter as a table cell: a number, a string as it is (a preset name), or text
+    for lists."""
     if isinstance(value, bool):
         return str(value).lower()
     if isinstance(value, (int, float)):
         return float(value)
+    if isinstance(value, str):
+        return value
     return schema._fmt(value)
 
 
@@ -318,7 +324,9 @@ def write_netcdf(path, result) -> None:
                 v = nc.createVariable(f"parameter_{k}", "d", ("case",))
                 v[:] = vals
                 v.units = _unit(path_) or "1"
-                v.long_name = path_
+            else:
+                v = _text_variable(nc, f"parameter_{k}", "case", vals)
+            v.long_name = path_
         var("band", cs[0].band_nominal, ("band",), "Hz", "third-octave band, nominal centre frequency")
 
         def stack(get):
@@ -366,21 +374,15 @@ def _grid_variables(nc, result, stack, n_r: int, n_b: int, ref: str) -> None:
         return
     for name, values in axes:
         nc.createDimension(name, len(values))
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        labels = [_param_value(x) for x in values]
+        if all(isinstance(x, float) for x in labels):
             v = nc.createVariable(name, "d", (name,))
-            v[:] = np.array(values, dtype=float)
+            v[:] = np.array(labels, dtype=float)
             v.units = (_unit(name) or "1") if name != "cases" else "1"
             v.long_name = name if name != "cases" else "index into the zipped lists of [cases]"
-        else:
-            texts = [str(x).encode("utf-8") for x in values]
-            width = max(len(t) for t in texts)
-            nc.createDimension(f"{name}_length", width)
-            chars = np.zeros((len(texts), width), dtype="S1")
-            for i, t in enumerate(texts):
-                chars[i, :len(t)] = np.frombuffer(t, dtype="S1")
-            v = nc.createVariable(f"{name}_value", "c", (name, f"{name}_length"))
-            v[:] = chars
-            v.long_name = name
+        else:  # labels: the dimension's coordinate (xarray reads it as strings)
+            _text_variable(nc, name, name, labels).long_name = name
+    zipped = _zipped_coordinates(nc, result, axes, shape)
     dims = tuple(name for name, _ in axes) + ("receiver", "band")
     full = np.full((len(result.study.cases), n_r, n_b), np.nan)
     for k, case_levels in zip([c.index for c in result.cases], stack(lambda c: _judged(c))):
@@ -390,6 +392,50 @@ def _grid_variables(nc, result, stack, n_r: int, n_b: int, ref: str) -> None:
     v.units = ref
     v.long_name = "third-octave r.m.s. vertical velocity level (judged basis) on the study's dimensions"
     v._FillValue = np.nan
+    if zipped:
+        v.coordinates = " ".join(zipped)
+
+
+def _text_variable(nc, name: str, dim: str, labels: list):
+    """A variable of text labels along ``dim``: characters (netCDF-3 has no strings) with a
+    ``<name>_length`` dimension and ``_Encoding = "utf-8"``, which xarray and other CF readers
+    decode into strings (a variable named as its dimension: that dimension's coordinate)."""
+    texts = [str(x).encode("utf-8") for x in labels]
+    width = max(1, max(len(t) for t in texts))
+    nc.createDimension(f"{name}_length", width)
+    chars = np.zeros((len(texts), width), dtype="S1")
+    for i, t in enumerate(texts):
+        chars[i, :len(t)] = np.frombuffer(t, dtype="S1")
+    v = nc.createVariable(name, "c", (dim, f"{name}_length"))
+    v[:] = chars
+    v._Encoding = "utf-8"
+    return v
+
+
+def _zipped_coordinates(nc, result, axes, shape) -> list:
+    """The zipped key paths of ``[cases]`` as coordinates along the ``cases`` dimension
+    (their values per position in the lists), named by the key path; returns the names."""
+    names = [name for name, _ in axes]
+    if "cases" not in names:
+        return []
+    position = names.index("cases")
+    n_zip = shape[position]
+    seeds = result.study.realisations > 1
+    keys = [k for k in result.study.varied if k not in names and not (seeds and k == "roughness.seed")]
+    values: dict = {k: [None] * n_zip for k in keys}
+    for case in result.study.cases:
+        j = int(np.unravel_index(case.index, shape)[position])
+        for k in keys:
+            values[k][j] = _param_value(case.parameters.get(k))
+    for k in keys:
+        if all(isinstance(x, float) for x in values[k]):
+            v = nc.createVariable(k, "d", ("cases",))
+            v[:] = np.array(values[k], dtype=float)
+            v.units = _unit(k) or "1"
+        else:
+            v = _text_variable(nc, k, "cases", values[k])
+        v.long_name = f"{k} (a zipped list of [cases])"
+    return keys
 
 
 def _numeric_parameters(result) -> list:
