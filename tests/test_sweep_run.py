@@ -3,6 +3,7 @@ failures, and identical results whatever the number of workers."""
 
 import importlib.util
 import json
+import re
 import shutil
 import time
 
@@ -89,8 +90,11 @@ def test_two_local_workers_give_the_same_results_bit_for_bit(first, base, capsys
     assert two.tasks == result.tasks
     assert _levels(two) == _levels(result)
     err = capsys.readouterr().err
-    assert "on 2 workers; dashboard: " in err  # the dashboard address (or how to get one)
+    assert "on 2 workers; dashboard: http://" in err  # the dashboard address
     assert "railvib sweep: 100.0 % (3 of 3 cases, 0 failed, 10 of 10 tasks)" in err
+    # one progress line for the study: cases and tasks done, the time left
+    assert re.search(r"railvib sweep:  33\.3 % \(1 of 3 cases, 0 failed, \d+ of 10 tasks\), [0-9.]+ s, "
+                     r"about \d+ s left", err), err
 
 
 def test_a_repeated_study_is_served_from_the_cache(first, client):
@@ -128,15 +132,23 @@ def test_corrupted_cache_entries_are_detected_reported_once_and_recomputed(first
     assert clean.cached == 3 and not clean.corrupted
 
 
-def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path):
+def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path, capsys):
     study, result, folder = first
     out = tmp_path / "out"
     shutil.copytree(folder / "out", out)
     (out / "cases" / f"{study.cases[2].key}.json").unlink()
     cache = tmp_path / "cache"  # the grounds and pass-bys, not the case results
     shutil.copytree(folder / "cache", cache, ignore=shutil.ignore_patterns("case-*"))
-    resumed = sweep.run(study, client=client, out_dir=out, cache=cache, progress=False)
+    resumed = sweep.run(study, client=client, out_dir=out, cache=cache, progress=True)
     assert resumed.resumed == 2
+    # The dashboard of the user's client: its address printed, and it answers there.
+    err = capsys.readouterr().err
+    link = re.search(r"1 of 3 cases to run on 1 workers; dashboard: (http://\S+)", err)
+    assert link and link.group(1) == client.dashboard_link, err
+    import urllib.request
+
+    with urllib.request.urlopen(link.group(1), timeout=30) as page:
+        assert page.status == 200 and b"Dask" in page.read()
     # One coupling; the ground at the frequencies of the whole study, found in the cache.
     assert resumed.tasks == {"passby": 3, "frequencies": 3, "ground": 1, "coupling": 1}
     assert resumed.computed == {"ground": 0, "passby": 0}
@@ -217,6 +229,12 @@ def test_a_worker_killed_mid_study_loses_no_case(base, tmp_path):
             os.kill(victim.process.pid, signal.SIGKILL)
             t.join(600)
             assert not t.is_alive()
+            # The lost tasks were retried: the scheduler sent some task to a worker twice
+            # (the one running on the killed worker, or whose result only it held).
+            sent = [str(t.key) for t in cluster.scheduler.transition_log if t.finish == "processing"]
+            retried = {key for key in sent if sent.count(key) > 1}
+            assert retried, "no task was run again after the worker was killed"
+            assert len(c.scheduler_info(n_workers=-1)["workers"]) >= 1
     finally:
         cluster.close()
     result = out["result"]
@@ -423,3 +441,29 @@ def test_without_pyarrow_the_csv_tables_are_written_and_the_parquet_ones_said_mi
     assert (out / "cases.csv").is_file() and not list(out.glob("*.parquet"))
     notes = json.loads((out / "study.json").read_text())["notes"]
     assert notes == [outputs.NO_PARQUET] and "pyarrow is not installed" in notes[0]
+
+
+@pytest.mark.slow
+def test_36_cases_on_3_soils_compute_3_grounds_and_the_repeat_comes_from_the_cache(base, tmp_path):
+    """3 speeds x 3 soils x 2 pad stiffnesses x 2 seeds: 3 ground tasks (one per soil), 12
+    pass-bys (speed, pad, seed; not the soil), 36 couplings; again from the cache >= 20x faster."""
+    study = sweep.load_study(f'base = "{base}"\nrealisations = 2\n[grid]\n"train.speed" = [10.0, 13.9, 20.0]\n'
+                             '"ground.preset" = ["soft", "stiff", "two_layer"]\n'
+                             '"track.pad.stiffness" = [1.0e8, 2.0e8]\n')
+    assert len(study.cases) == 36
+    cluster = sweep.local_cluster(2)
+    try:
+        with distributed.Client(cluster) as c:
+            with distributed.get_task_stream(c) as stream:
+                cold = sweep.run(study, client=c, cache=tmp_path / "cache", progress=False)
+            warm = sweep.run(study, client=c, cache=tmp_path / "cache", progress=False)
+    finally:
+        cluster.close()
+    assert not cold.failures and len(cold.cases) == 36
+    assert cold.tasks == {"passby": 12, "frequencies": 36, "ground": 3, "coupling": 36}
+    ran = [str(t["key"]).split("-", 1)[0] for t in stream.data]
+    assert ran.count("ground") == 3 and ran.count("passby") == 12 and ran.count("coupling") == 36
+    assert cold.computed == {"ground": 3, "passby": 12}
+    assert warm.cached == 36 and warm.computed == {"ground": 0, "passby": 0}
+    assert _levels(warm) == _levels(cold)
+    assert warm.seconds * 20 < cold.seconds, (warm.seconds, cold.seconds)
