@@ -467,3 +467,16 @@ def test_36_cases_on_3_soils_compute_3_grounds_and_the_repeat_comes_from_the_cac
     assert warm.cached == 36 and warm.computed == {"ground": 0, "passby": 0}
     assert _levels(warm) == _levels(cold)
     assert warm.seconds * 20 < cold.seconds, (warm.seconds, cold.seconds)
+
+
+def test_the_default_cluster_runs_with_little_background_work(client):
+    """The profiler off, the watchdog, system monitor and memory checks slower in railvib's own
+    cluster (their CPU time grows with the wall time), and the caller's Dask settings untouched."""
+    import dask
+
+    from railvib.sweep.execute import QUIET_CLUSTER
+
+    for name, value in QUIET_CLUSTER.items():
+        assert set(client.run(dask.config.get, name).values()) == {value}, name
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+    assert dask.config.get("distributed.admin.tick.interval") == "20ms"

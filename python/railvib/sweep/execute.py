@@ -506,10 +506,21 @@ def _ground_id(scenario) -> str:
     return _sha(__version__, d["ground"], extra)
 
 
+#: Dask settings of the default local cluster: its background work, which costs CPU
+#: time in proportion to the wall time (a study on a busy machine pays it longest), cut
+#: from about 0.17 to 0.04 core-seconds per second: no statistical profiler of the
+#: tasks (the dashboard's profile page stays empty), the event loop's watchdog, the
+#: system monitor and the nannies' memory checks less often.  A cluster of your own
+#: keeps its own settings.
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "200ms",
+                 "distributed.admin.system-monitor.interval": "2s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
+
+
 def local_cluster(workers: int | None = None):
     """A :class:`distributed.LocalCluster` sized for the compiled core (see the module doc):
     ``workers`` single-threaded worker processes (default one per core), each task on
-    ``cores // workers`` cores."""
+    ``cores // workers`` cores, with the background work of :data:`QUIET_CLUSTER`."""
     from distributed import LocalCluster
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -525,8 +536,11 @@ def local_cluster(workers: int | None = None):
     here = str(Path(railvib.__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([here] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
                                                   if p and p != here])
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=env,
-                        dashboard_address=":0", scheduler_port=0, silence_logs=40)
+    import dask
+
+    with dask.config.set(QUIET_CLUSTER):  # read as the scheduler, nannies and workers start
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=env,
+                            dashboard_address=":0", scheduler_port=0, silence_logs=40)
 
 
 def _record_path(out_dir: Path, case: Case) -> Path:
