@@ -1,7 +1,9 @@
 """Running studies on dask.distributed: shared work computed once, the cache, resuming,
 failures, and identical results whatever the number of workers."""
 
+import importlib.util
 import json
+import re
 import shutil
 import time
 
@@ -88,8 +90,11 @@ def test_two_local_workers_give_the_same_results_bit_for_bit(first, base, capsys
     assert two.tasks == result.tasks
     assert _levels(two) == _levels(result)
     err = capsys.readouterr().err
-    assert "on 2 workers; dashboard: " in err  # the dashboard address (or how to get one)
+    assert "on 2 workers; dashboard: http://" in err  # the dashboard address
     assert "railvib sweep: 100.0 % (3 of 3 cases, 0 failed, 10 of 10 tasks)" in err
+    # one progress line for the study: cases and tasks done, the time left
+    assert re.search(r"railvib sweep:  33\.3 % \(1 of 3 cases, 0 failed, \d+ of 10 tasks\), [0-9.]+ s, "
+                     r"about \d+ s left", err), err
 
 
 def test_a_repeated_study_is_served_from_the_cache(first, client):
@@ -127,15 +132,23 @@ def test_corrupted_cache_entries_are_detected_reported_once_and_recomputed(first
     assert clean.cached == 3 and not clean.corrupted
 
 
-def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path):
+def test_a_rerun_resumes_with_the_missing_cases_only(first, client, tmp_path, capsys):
     study, result, folder = first
     out = tmp_path / "out"
     shutil.copytree(folder / "out", out)
     (out / "cases" / f"{study.cases[2].key}.json").unlink()
     cache = tmp_path / "cache"  # the grounds and pass-bys, not the case results
     shutil.copytree(folder / "cache", cache, ignore=shutil.ignore_patterns("case-*"))
-    resumed = sweep.run(study, client=client, out_dir=out, cache=cache, progress=False)
+    resumed = sweep.run(study, client=client, out_dir=out, cache=cache, progress=True)
     assert resumed.resumed == 2
+    # The dashboard of the user's client: its address printed, and it answers there.
+    err = capsys.readouterr().err
+    link = re.search(r"1 of 3 cases to run on 1 workers; dashboard: (http://\S+)", err)
+    assert link and link.group(1) == client.dashboard_link, err
+    import urllib.request
+
+    with urllib.request.urlopen(link.group(1), timeout=30) as page:
+        assert page.status == 200 and b"Dask" in page.read()
     # One coupling; the ground at the frequencies of the whole study, found in the cache.
     assert resumed.tasks == {"passby": 3, "frequencies": 3, "ground": 1, "coupling": 1}
     assert resumed.computed == {"ground": 0, "passby": 0}
@@ -216,6 +229,12 @@ def test_a_worker_killed_mid_study_loses_no_case(base, tmp_path):
             os.kill(victim.process.pid, signal.SIGKILL)
             t.join(600)
             assert not t.is_alive()
+            # The lost tasks were retried: the scheduler sent some task to a worker twice
+            # (the one running on the killed worker, or whose result only it held).
+            sent = [str(t.key) for t in cluster.scheduler.transition_log if t.finish == "processing"]
+            retried = {key for key in sent if sent.count(key) > 1}
+            assert retried, "no task was run again after the worker was killed"
+            assert len(c.scheduler_info(n_workers=-1)["workers"]) >= 1
     finally:
         cluster.close()
     result = out["result"]
@@ -306,7 +325,158 @@ def test_a_grid_of_names_zipped_cases_and_realisations_in_the_netcdf_file(base, 
     with netcdf_file(tmp_path / "out" / "study.nc", "r", mmap=False) as nc:
         grid = nc.variables["velocity_level_grid"]
         assert grid.dimensions == ("ground.preset", "cases", "roughness.seed", "receiver", "band")
-        assert [b"".join(row).decode() for row in nc.variables["ground.preset_value"][:]] == ["soft", "stiff"]
+        assert [b"".join(row).decode() for row in nc.variables["ground.preset"][:]] == ["soft", "stiff"]
         assert list(nc.variables["roughness.seed"][:]) == [3.0, 4.0]
         assert np.array_equal(grid[1, 0, 0], np.array(result.cases[2].band_levels_passage))
+    header, rows = _csv_table(tmp_path / "out" / "cases.csv")  # the names as they are, unquoted
+    assert [r[[h[0] for h in header].index("ground.preset")] for r in rows] == ["soft"] * 4 + ["stiff"] * 4
+    # Read as a user would, with xarray: every varied parameter a named coordinate with its
+    # values, the string one as labels to select by.
+    xr = pytest.importorskip("xarray")
+    with xr.open_dataset(tmp_path / "out" / "study.nc") as ds:
+        levels = ds["velocity_level_grid"]
+        assert levels.dims == ("ground.preset", "cases", "roughness.seed", "receiver", "band")
+        assert {"ground.preset", "roughness.seed"} <= set(ds.indexes)
+        assert ds["ground.preset"].values.tolist() == ["soft", "stiff"]
+        assert ds["roughness.seed"].values.tolist() == [3.0, 4.0]
+        assert "train.speed" in levels.coords and levels["train.speed"].dims == ("cases",)
+        assert levels["train.speed"].values.tolist() == [12.0] and ds["train.speed"].units == "m/s"
+        stiff = levels.sel({"ground.preset": "stiff", "roughness.seed": 3.0}).isel(cases=0)
+        assert np.array_equal(stiff.values, np.array(result.cases[2].band_levels_passage))
+        # and along the case dimension, the string parameter as labels too
+        by_case = {ds[v].long_name: ds[v].values.tolist() for v in ds.data_vars if v.startswith("parameter_")}
+        assert by_case["ground.preset"] == ["soft", "soft", "stiff", "stiff"]
+        assert by_case["train.speed"] == [12.0] * 4
     assert len((tmp_path / "out" / "realisations.csv").read_text().splitlines()) == 1 + 2 * 2
+    if importlib.util.find_spec("pyarrow") is not None:
+        means = _assert_parquet_equals_csv(tmp_path / "out" / "realisations.csv",
+                                           tmp_path / "out" / "realisations.parquet")
+        assert str(means.schema.field("realisations").type) == "int64"
+
+
+def test_the_frequency_plan_neither_transforms_the_forces_nor_builds_the_roughness(base, monkeypatch):
+    """The plan asks only what the ground will be asked for: the force spectrum's transform
+    (the coupling's) and the roughness spectrum (the pass-by's) are not repeated there."""
+    from railvib import hybrid, roughness
+    from railvib.sweep import execute as ex
+    from railvib.sweep.cache import passby_key
+
+    study = sweep.load_study(study_text(base, '"train.speed" = [13.9]'))
+    case = study.cases[0]
+    pb = ex.passby_task(case.scenario, passby_key(case.scenario), None)
+    calls = []
+    real_fft, real_ore = hybrid.force_spectra, roughness.ore_spectrum
+    monkeypatch.setattr(hybrid, "force_spectra", lambda *a, **k: calls.append("fft") or real_fft(*a, **k))
+    monkeypatch.setattr(roughness, "ore_spectrum", lambda *a, **k: calls.append("ore") or real_ore(*a, **k))
+    plan = ex.frequencies_task(pb, case.scenario)
+    assert calls == []
+    # ... and it plans the frequencies the coupling then asks for: the coupling on the planned
+    # table succeeds (the tabulated ground refuses any frequency or position not planned).
+    table = ex.ground_task(case.scenario, [plan], None)
+    result = ex.coupling_task(pb, table, case.scenario, 0, case.key, case.parameters)
+    assert calls.count("fft") == 1
+    assert np.all(np.isfinite(result.band_levels))
+
+
+def _csv_table(path):
+    import csv
+
+    with open(path, newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    header = [(h.split(" [", 1)[0], h.split(" [", 1)[1][:-1] if " [" in h else "") for h in rows[0]]
+    return header, rows[1:]
+
+
+def _assert_parquet_equals_csv(csv_path, parquet_path):
+    """The same columns (names, units), rows and values (each value written as the CSV
+    writes it: 10 significant digits; an empty field a level of -inf dB)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from railvib.io import _format
+
+    header, rows = _csv_table(csv_path)
+    table = pq.read_table(parquet_path)
+    assert [(f.name, f.metadata[b"unit"].decode()) for f in table.schema] == header
+    assert table.num_rows == len(rows) > 0
+    for j, f in enumerate(table.schema):
+        values = table.column(j).to_pylist()
+        cells = [r[j] for r in rows]
+        if pa.types.is_string(f.type):
+            assert values == cells, f.name
+        elif pa.types.is_int64(f.type):
+            assert [str(float(v)) for v in values] == [str(float(c)) for c in cells], f.name
+        else:
+            assert pa.types.is_float64(f.type), (f.name, f.type)
+            assert [_format(v) for v in values] == cells, f.name
+    return table
+
+
+def test_the_parquet_tables_equal_the_csv_tables(first):
+    pytest.importorskip("pyarrow")
+    study, result, folder = first
+    out = folder / "out"
+    cases = _assert_parquet_equals_csv(out / "cases.csv", out / "cases.parquet")
+    bands = _assert_parquet_equals_csv(out / "bands.csv", out / "bands.parquet")
+    types = {f.name: str(f.type) for f in cases.schema}
+    assert types["case"] == "int64" and types["receiver"] == "string"
+    assert types["train.speed"] == types["overall_level"] == "double"
+    assert cases.schema.field("train.speed").metadata[b"unit"] == b"m/s"
+    assert cases.column("case").to_pylist() == [0, 0, 1, 1, 2, 2]
+    assert bands.num_rows == 3 * 2 * len(result.cases[0].band_nominal)
+    # every bit of the levels (the CSV has 10 digits): the judged basis, case 0, first receiver
+    from railvib.sweep.outputs import _judged
+
+    n_b = len(result.cases[0].band_nominal)
+    assert bands.column("velocity_level").to_pylist()[:n_b] == list(_judged(result.cases[0])[0])
+
+
+def test_without_pyarrow_the_csv_tables_are_written_and_the_parquet_ones_said_missing(first, tmp_path,
+                                                                                      monkeypatch):
+    from railvib.sweep import outputs
+
+    study, result, _ = first
+    monkeypatch.setattr(outputs, "parquet_available", lambda: False)
+    out = result.write(tmp_path / "out")
+    assert (out / "cases.csv").is_file() and not list(out.glob("*.parquet"))
+    notes = json.loads((out / "study.json").read_text())["notes"]
+    assert notes == [outputs.NO_PARQUET] and "pyarrow is not installed" in notes[0]
+
+
+@pytest.mark.slow
+def test_36_cases_on_3_soils_compute_3_grounds_and_the_repeat_comes_from_the_cache(base, tmp_path):
+    """3 speeds x 3 soils x 2 pad stiffnesses x 2 seeds: 3 ground tasks (one per soil), 12
+    pass-bys (speed, pad, seed; not the soil), 36 couplings; again from the cache >= 20x faster."""
+    study = sweep.load_study(f'base = "{base}"\nrealisations = 2\n[grid]\n"train.speed" = [10.0, 13.9, 20.0]\n'
+                             '"ground.preset" = ["soft", "stiff", "two_layer"]\n'
+                             '"track.pad.stiffness" = [1.0e8, 2.0e8]\n')
+    assert len(study.cases) == 36
+    cluster = sweep.local_cluster(2)
+    try:
+        with distributed.Client(cluster) as c:
+            with distributed.get_task_stream(c) as stream:
+                cold = sweep.run(study, client=c, cache=tmp_path / "cache", progress=False)
+            warm = sweep.run(study, client=c, cache=tmp_path / "cache", progress=False)
+    finally:
+        cluster.close()
+    assert not cold.failures and len(cold.cases) == 36
+    assert cold.tasks == {"passby": 12, "frequencies": 36, "ground": 3, "coupling": 36}
+    ran = [str(t["key"]).split("-", 1)[0] for t in stream.data]
+    assert ran.count("ground") == 3 and ran.count("passby") == 12 and ran.count("coupling") == 36
+    assert cold.computed == {"ground": 3, "passby": 12}
+    assert warm.cached == 36 and warm.computed == {"ground": 0, "passby": 0}
+    assert _levels(warm) == _levels(cold)
+    assert warm.seconds * 20 < cold.seconds, (warm.seconds, cold.seconds)
+
+
+def test_the_default_cluster_runs_with_little_background_work(client):
+    """The profiler off, the watchdog, system monitor and memory checks slower in railvib's own
+    cluster (their CPU time grows with the wall time), and the caller's Dask settings untouched."""
+    import dask
+
+    from railvib.sweep.execute import QUIET_CLUSTER
+
+    for name, value in QUIET_CLUSTER.items():
+        assert set(client.run(dask.config.get, name).values()) == {value}, name
+    assert dask.config.get("distributed.worker.profile.enabled") is True
+    assert dask.config.get("distributed.admin.tick.interval") == "20ms"

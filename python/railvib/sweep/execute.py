@@ -272,7 +272,7 @@ def frequencies_task(pb, scenario):
         return pb
     rec = _RecordingExecutor()
     try:
-        built = sc.build(scenario)
+        built = sc.build(_without_roughness(scenario))
         with warnings.catch_warnings():  # the coupling task warns, once
             warnings.simplefilter("ignore")
             hybrid.receiver_response(pb.passby, _PairGround(built.ground), built.receiver_xy, executor=rec,
@@ -282,6 +282,15 @@ def frequencies_task(pb, scenario):
     except Exception as exc:
         return _Failed.of("coupling", exc)
     return _Failed("coupling: the coupling did not ask the ground for any frequency")
+
+
+def _without_roughness(scenario):
+    """The scenario with a smooth rail: what a frequency plan builds (the plan asks the
+    pass-by already computed, the train, the receivers and the ground, never the roughness
+    spectrum, whose construction is the bulk of building a scenario)."""
+    import dataclasses
+
+    return dataclasses.replace(scenario, roughness=dataclasses.replace(scenario.roughness, preset="none"))
 
 
 @dataclass(frozen=True)
@@ -497,10 +506,21 @@ def _ground_id(scenario) -> str:
     return _sha(__version__, d["ground"], extra)
 
 
+#: Dask settings of the default local cluster: its background work, which costs CPU
+#: time in proportion to the wall time (a study on a busy machine pays it longest), cut
+#: from about 0.17 to 0.04 core-seconds per second: no statistical profiler of the
+#: tasks (the dashboard's profile page stays empty), the event loop's watchdog, the
+#: system monitor and the nannies' memory checks less often.  A cluster of your own
+#: keeps its own settings.
+QUIET_CLUSTER = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "200ms",
+                 "distributed.admin.system-monitor.interval": "2s",
+                 "distributed.worker.memory.monitor-interval": "1s"}
+
+
 def local_cluster(workers: int | None = None):
     """A :class:`distributed.LocalCluster` sized for the compiled core (see the module doc):
     ``workers`` single-threaded worker processes (default one per core), each task on
-    ``cores // workers`` cores."""
+    ``cores // workers`` cores, with the background work of :data:`QUIET_CLUSTER`."""
     from distributed import LocalCluster
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -516,8 +536,11 @@ def local_cluster(workers: int | None = None):
     here = str(Path(railvib.__file__).resolve().parents[1])
     env["PYTHONPATH"] = os.pathsep.join([here] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
                                                   if p and p != here])
-    return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=env,
-                        dashboard_address=":0", scheduler_port=0, silence_logs=40)
+    import dask
+
+    with dask.config.set(QUIET_CLUSTER):  # read as the scheduler, nannies and workers start
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True, env=env,
+                            dashboard_address=":0", scheduler_port=0, silence_logs=40)
 
 
 def _record_path(out_dir: Path, case: Case) -> Path:
