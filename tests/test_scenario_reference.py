@@ -51,7 +51,7 @@ def test_every_key_is_on_the_page_with_its_unit_default_and_doc():
         "train", "train.cars", "track", "track.rail", "track.pad", "track.sleeper", "track.support",
         "track.joint", "roughness", "ground", "ground.layers", "receivers", "analysis", "outputs"]
     rows = {line.split(" | ")[0] for line in page.splitlines() if line.startswith("| `")}
-    for path, cls in specs + [("", sc.Scenario), ("receivers", None)]:
+    for path, cls in specs + [("", sc.Scenario), ("receivers", None), ("receivers.grid", schema.ReceiverGridSpec)]:
         fields = schema.RECEIVER_SET_FIELDS if cls is None else schema.fields_of(cls)
         for name, fld in fields.items():
             assert f"| `{name}`" in rows, (path, name)
@@ -62,7 +62,7 @@ def test_every_key_is_on_the_page_with_its_unit_default_and_doc():
     assert order == ["[train]", "[[train.cars]]", "[track]", "[track.rail]", "[track.pad]",
                      "[track.sleeper]", "[track.support]", "[track.joint]", "[roughness]", "[ground]",
                      "[[ground.layers]]", "receivers", "receivers = {distances = [...]}",
-                     "[[receivers]]", "[analysis]", "[outputs]"]
+                     "[receivers.grid]", "[[receivers]]", "[analysis]", "[outputs]"]
 
 
 def test_page_states_units_ranges_and_defaults():

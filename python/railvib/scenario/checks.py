@@ -17,7 +17,7 @@ from typing import Any
 
 from railvib.scenario.build import (_bem_mesh_size, _bem_top_frequency, _build_roughness,
                                     _build_track, _build_train, _layered_ground)
-from railvib.scenario.schema import AXISYMMETRIC_MODELS, GroundSpec, Scenario
+from railvib.scenario.schema import AXISYMMETRIC_MODELS, GroundSpec, Scenario, _fmt
 from railvib.scenario.values import _NOVALUE, _Collector
 
 #: Bytes per stored value: float64 and complex128.
@@ -320,20 +320,43 @@ def _check_band_bins(s: Scenario, size: RunSize, err: _Collector) -> None:
             f"{where}); " + " or ".join(fix))
 
 
-def _check_receivers_on_track(s: Scenario, size: RunSize, one_set: bool, err: _Collector) -> None:
+def _check_receivers_on_track(s: Scenario, size: RunSize, one_set: bool, err: _Collector,
+                              points_path: str = "receivers") -> None:
     """A receiver beyond the loaded sleepers sees the end of a finite track, not a line.
-    ``one_set``: the receivers are one ``receivers = {distances, x}`` table."""
+    ``one_set``: the receivers are one ``receivers = {distances, x}`` table; else
+    points at ``points_path`` (``[[receivers]]`` or ``[[receivers.points]]``)."""
     lo, hi = size.loaded_extent
     for i, r in enumerate(s.receivers):
         if lo - 1e-9 <= r.x <= hi + 1e-9:
             continue
-        path = "receivers.x" if one_set else f"receivers[{i}].x"
+        path = "receivers.x" if one_set else f"{points_path}[{i}].x"
         err.add(path, r.x, f"receiver {r.name!r} lies beyond the sleepers that load the ground "
                 f"(x from {lo:.4g} to {hi:.4g} m along the {size.track_length:.4g} m track): it would "
                 "see the end of a finite track; move it within that range or lengthen "
                 "analysis.track_length (or add analysis.force_copies_before / _after)")
         if one_set:
             return
+
+
+def _check_grid_on_track(grid, size: RunSize, err: _Collector) -> None:
+    """The points of a receiver grid within the loaded sleepers (as the plain receivers) and
+    off the track itself: |y| >= railvib.maps.TRACK_CLEARANCE alongside the loaded sleepers."""
+    from railvib import maps
+
+    lo, hi = size.loaded_extent
+    outside = [x for x in grid.x if not lo - 1e-9 <= x <= hi + 1e-9]
+    if outside:
+        err.add("receivers.grid.x", list(grid.x), f"{_fmt(outside)} lie beyond the sleepers that load the "
+                f"ground (x from {lo:.4g} to {hi:.4g} m along the {size.track_length:.4g} m track): they "
+                "would see the end of a finite track; keep the grid within that range or lengthen "
+                "analysis.track_length (or add analysis.force_copies_before / _after)")
+        return
+    clearance = maps.TRACK_CLEARANCE
+    on_track = [y for y in grid.y if abs(y) < clearance]
+    if on_track:
+        err.add("receivers.grid.y", list(grid.y), f"{_fmt(on_track)} lie within {clearance:g} m of the "
+                f"track centre line, on the track itself (the sleepers are about 2.5 m long; the ground's "
+                f"point loads are singular at y = 0): keep |y| >= {clearance:g} m")
 
 
 def _lowest_surface_wave_speed(spec: GroundSpec) -> tuple[float, str]:
@@ -412,9 +435,11 @@ def _time_step_limit(s: Scenario, train, track) -> tuple[float, float, str]:
     return 1.0 / (_STEPS_PER_PERIOD * f), f, which
 
 
-def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
+def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector,
+                      points_path: str = "receivers") -> None:
     """The checks that need the whole scenario: the regime of the speed, the duration on the
-    given track, the frequency bins of the record, the receivers' place, and the memory."""
+    given track, the frequency bins of the record, the receivers' place, and the memory.
+    ``receiver_set``: the receivers are one set of distances, else points at ``points_path``."""
     import warnings
 
     from railvib.timedomain import DEFAULT_MARGIN
@@ -461,7 +486,9 @@ def _check_run_inputs(s: Scenario, receiver_set: bool, err: _Collector) -> None:
         err.add("track.joint.position", joint.position, f"must lie on the rail, in (0, "
                 f"{size.track_length:.4g}) m (the track of analysis.track_length)")
     _check_band_bins(s, size, err)
-    _check_receivers_on_track(s, size, receiver_set, err)
+    _check_receivers_on_track(s, size, receiver_set, err, points_path)
+    if s.receiver_grid is not None:
+        _check_grid_on_track(s.receiver_grid, size, err)
     if speed == 0.0 and a.passage_normalisation and not err.errors:
         warnings.warn("train.speed = 0: a standing train has no passage time, so the levels are "
                       "averaged over the record T (analysis.passage_normalisation is left out)",

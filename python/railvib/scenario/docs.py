@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from railvib.scenario.schema import (RECEIVER_SET_FIELDS, SECTION, TABLE, Field, Scenario, Table,
+from railvib.scenario.schema import (RECEIVER_SET_FIELDS, RECEIVER_SET_TABLES, SECTION, TABLE, Field, Scenario, Table,
                                      _fmt, _ground_preset_names, _range_text, fields_of)
 
 #: The command that writes the page (named on the page and by the test that it is current).
@@ -127,7 +127,19 @@ def reference_markdown() -> str:
             lines += ["", f"## `{f.name}`{required}", "", _sentence(sec.doc),
                       "", f"### `{f.name} = {{distances = [...]}}`", "",
                       "One set of receivers at the same x, named `y=4 m`, `y=6 m`, ...", ""]
-            lines += _key_table(f.name, RECEIVER_SET_FIELDS, [])
+            nested = [(name, "list of tables" if many else "table",
+                       doc + f" (see {_title(f'{f.name}.{name}', many)})")
+                      for name, many, doc in RECEIVER_SET_TABLES]
+            lines += _key_table(f.name, RECEIVER_SET_FIELDS, nested)
+            grid = next(g for g in dataclasses.fields(Scenario) if g.name == "receiver_grid")
+            lines += _spec_pages(f"{f.name}.grid", grid.metadata[TABLE].spec, f"`[{f.name}.grid]`", 4,
+                                 grid.metadata[TABLE].doc + ": the plain receivers (distances or "
+                                 "[[receivers.points]], each a table with the keys of [[receivers]] "
+                                 "below) are run as without it, and the grid's points in addition "
+                                 "through the same pass-by and ground; the run writes map.csv (a row "
+                                 "per grid point: x, y, overall and Wm-weighted levels, the criteria "
+                                 "a map can judge: iso2631_1989, fta, iso2631_wm) and contour maps of "
+                                 "the overall, Wm-weighted and band levels and the criterion margin")
             lines += _spec_pages(f.name, sec.spec, f"`[[{f.name}]]`", 3, "a list of points, each a table")
         else:
             lines += _spec_pages(f.name, sec.spec, f"`[{f.name}]`{required}", 2, sec.doc)

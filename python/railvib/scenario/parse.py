@@ -19,16 +19,19 @@ from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs
 from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, CAR_FIELDS, GROUND_FIELDS,
                                      GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS,
                                      PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
-                                     RECEIVER_SET_FIELDS, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
+                                     MAX_GRID_RECEIVERS, RECEIVER_GRID_FIELDS, RECEIVER_SET_FIELDS,
+                                     RECEIVER_SET_TABLES, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
                                      SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
                                      TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS,
                                      TRAIN_PRESETS, TRAIN_TABLES, _ISO2631_FACTOR_NAMES, AnalysisSpec,
                                      CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
-                                     PadSpec, RailSpec, ReceiverSpec, RoughnessSpec, Scenario,
+                                     PadSpec, RailSpec, ReceiverGridSpec, ReceiverSpec, RoughnessSpec,
+                                     Scenario,
                                      SleeperSpec, SupportSpec, TrackSpec, TrainSpec,
                                      _ground_preset_names)
 from railvib.scenario.values import (_NOVALUE, ScenarioError, _check_table, _Collector,
-                                     _accepted, _is_number, _ok, _suggest, _type_name)
+                                     _accepted, _is_number, _ok, _physics_error, _suggest,
+                                     _type_name)
 from railvib.vehicle import CAR_KEYS_NAMED_OTHERWISE, car_from_table, car_key_hint
 
 
@@ -279,6 +282,66 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
                       element_length=vals["element_length"], width=vals["width"])
 
 
+def _receiver_points(path: str, raw, middle, err: _Collector) -> list[ReceiverSpec] | None:
+    """The receivers of a list of point tables (``[[receivers]]`` or ``[[receivers.points]]``);
+    ``middle(key path)`` gives the default x (the middle of the track) or None after an error."""
+    if not isinstance(raw, list) or not raw:
+        err.add(path, raw, "must be a non-empty list of points (tables with x, y, name)")
+        return None
+    out, ok = [], True
+    for i, item_path, pv in _each_table(path, raw, RECEIVER_POINT_FIELDS, err):
+        if not _ok(pv):
+            ok = False
+            continue
+        x = pv["x"] if pv["x"] is not None else middle(f"{item_path}.x")
+        if x is None:
+            ok = False
+            continue
+        name = pv["name"] if pv["name"] is not None else f"R{i + 1}"
+        out.append(ReceiverSpec(name=name, x=x, y=pv["y"]))
+    return out if ok else None
+
+
+def _receiver_grid(raw, err: _Collector) -> ReceiverGridSpec | None:
+    """``[receivers.grid]``: the axes (non-empty, finite, strictly increasing, as
+    railvib.maps.receiver_grid) and at most MAX_GRID_RECEIVERS points."""
+    from railvib import maps
+
+    vals = _check_table("receivers.grid", raw, RECEIVER_GRID_FIELDS, err)
+    if not _ok(vals):
+        return None
+    try:
+        maps.receiver_grid(vals["x"], vals["y"])
+    except ValueError as exc:
+        _physics_error("receivers.grid", exc, err)
+        return None
+    n = len(vals["x"]) * len(vals["y"])
+    if n > MAX_GRID_RECEIVERS:
+        err.add("receivers.grid", _NOVALUE, f"{len(vals['x'])} x {len(vals['y'])} = {n} points: at most "
+                f"{MAX_GRID_RECEIVERS} (railvib.scenario.schema.MAX_GRID_RECEIVERS, about 0.1 s of CPU "
+                "each at 250 Hz); take fewer x or y values")
+        return None
+    return ReceiverGridSpec(**vals)
+
+
+def _check_grid(grid: ReceiverGridSpec, ground: GroundSpec, analysis: AnalysisSpec, err: _Collector) -> None:
+    """The grid against the ground model (axisymmetric: a map evaluates the ground by
+    distance) and its band against the analysis bands."""
+    if ground.model not in AXISYMMETRIC_MODELS:
+        err.add("receivers.grid", _NOVALUE, f"a vibration map needs an axisymmetric ground model "
+                f"({', '.join(map(repr, AXISYMMETRIC_MODELS))}), whose mobilities depend on the "
+                f"distance only; ground.model = {ground.model!r} would be evaluated at every "
+                "sleeper-receiver pair of the grid")
+    if grid.band is not None:
+        from railvib import spectra
+
+        nominal = spectra.third_octave_bands(analysis.fmin, analysis.fmax).nominal
+        if not any(math.isclose(grid.band, c, rel_tol=1e-9) for c in nominal):
+            err.add("receivers.grid.band", grid.band, "must be the nominal centre of an analysis band, "
+                    "one of " + ", ".join(f"{c:g}" for c in nominal) + " Hz (analysis.fmin "
+                    f"{analysis.fmin:g} to fmax {analysis.fmax:g} Hz)")
+
+
 def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] | None:
     def middle(path):
         if track_length is None:
@@ -289,36 +352,49 @@ def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] |
             return None
         return 0.5 * track_length
 
-    out = []
+    out: list[ReceiverSpec] | None = []
     if isinstance(raw, dict):
-        vals = _check_table("receivers", raw, RECEIVER_SET_FIELDS, err)
+        vals = _check_table("receivers", raw, RECEIVER_SET_FIELDS, err,
+                            tables=tuple(name for name, _, _ in RECEIVER_SET_TABLES))
         if not _ok(vals):
             return None
-        x = vals["x"] if vals["x"] is not None else middle("receivers.x")
-        if x is None:
+        points = vals.pop("points", None)
+        vals.pop("grid", None)  # read by _receiver_grid
+        if points is not None:
+            if vals["distances"] is not None or vals["x"] is not None:
+                err.add("receivers.points", _NOVALUE, "give either receivers.distances (with x) or "
+                        "[[receivers.points]], not both")
+                return None
+            out = _receiver_points("receivers.points", points, middle, err)
+        elif vals["distances"] is None:
+            if "grid" in raw:
+                err.add("receivers", _NOVALUE, "a receiver grid ([receivers.grid]) comes with plain "
+                        "receivers: give receivers.distances or [[receivers.points]] too (the "
+                        "report's receiver tables, criteria and figures are of the plain receivers)")
+            elif not err.suggested & {"receivers.distances", "receivers.points"}:
+                err.add("receivers.distances", _NOVALUE, "missing (required: a list of numbers in m, "
+                        "or the points as [[receivers.points]])")
             return None
-        for d in vals["distances"]:
-            out.append(ReceiverSpec(name=f"y={d:g} m", x=x, y=d))
-    elif isinstance(raw, list):
-        if not raw:
-            err.add("receivers", raw, "must not be empty")
-            return None
-        ok = True
-        for i, path, pv in _each_table("receivers", raw, RECEIVER_POINT_FIELDS, err):
-            if not _ok(pv):
-                ok = False
-                continue
-            x = pv["x"] if pv["x"] is not None else middle(f"{path}.x")
+        else:
+            x = vals["x"] if vals["x"] is not None else middle("receivers.x")
             if x is None:
-                ok = False
-                continue
-            name = pv["name"] if pv["name"] is not None else f"R{i + 1}"
-            out.append(ReceiverSpec(name=name, x=x, y=pv["y"]))
-        if not ok:
-            return None
+                return None
+            for d in vals["distances"]:
+                out.append(ReceiverSpec(name=f"y={d:g} m", x=x, y=d))
+    elif isinstance(raw, list):
+        for i, item in enumerate(raw):
+            if isinstance(item, dict) and "grid" in item:
+                # [receivers.grid] after [[receivers]] points is a table of the last point in TOML
+                err.add(f"receivers[{i}].grid", _NOVALUE, "a receiver grid needs the table form of "
+                        "receivers: [receivers] with distances (and x), or the points as "
+                        "[[receivers.points]], and then [receivers.grid]")
+                return None
+        out = _receiver_points("receivers", raw, middle, err)
     else:
         err.add("receivers", raw, "must be a table {distances = [...]} or a list of points "
                 f"[[receivers]] with x, y, name; not {_type_name(raw)}")
+        return None
+    if out is None:
         return None
     names = [r.name for r in out]
     dup = sorted({n for n in names if names.count(n) > 1})
@@ -398,6 +474,10 @@ def _validate(data: dict, default_name: str) -> Scenario:
     roughness = _roughness(data.get("roughness"), err)
     ground = _ground(data["ground"], err) if "ground" in data else None
     receivers = _receivers(data["receivers"], track_length, err) if "receivers" in data else None
+    grid_raw = data["receivers"].get("grid") if isinstance(data.get("receivers"), dict) else None
+    receiver_grid = _receiver_grid(grid_raw, err) if grid_raw is not None else None
+    if receiver_grid is not None and ground is not None and analysis is not None:
+        _check_grid(receiver_grid, ground, analysis, err)
     outputs = _outputs(data.get("outputs"), err)
     if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
         _check_bem_mesh(ground, receivers, analysis, err)
@@ -406,7 +486,9 @@ def _validate(data: dict, default_name: str) -> Scenario:
                 and not err.suggested & {"analysis", "analysis.disc_radius"}:
             for i, r in enumerate(receivers):
                 if r.y == 0.0:
-                    err.add(f"receivers[{i}].y", r.y,
+                    raw_r = data["receivers"]
+                    points = isinstance(raw_r, dict) and "points" in raw_r
+                    err.add(f"receivers{'.points' if points else ''}[{i}].y", r.y,
                             f"receiver {r.name!r} is on the track centre line, where the point "
                             f"loads of the axisymmetric ground model '{ground.model}' are singular: "
                             "move it off the centre line (y != 0) or set analysis.disc_radius (m)")
@@ -425,8 +507,11 @@ def _validate(data: dict, default_name: str) -> Scenario:
         scenario = Scenario(name=tv["name"] if tv["name"] is not None else default_name,
                             description=tv["description"], train=train, track=track,
                             roughness=roughness, ground=ground, receivers=receivers,
-                            analysis=analysis, outputs=outputs)
-        _check_run_inputs(scenario, isinstance(data["receivers"], dict), err)
+                            receiver_grid=receiver_grid, analysis=analysis, outputs=outputs)
+        raw_receivers = data["receivers"]
+        points = isinstance(raw_receivers, dict) and "points" in raw_receivers
+        _check_run_inputs(scenario, isinstance(raw_receivers, dict) and not points, err,
+                          points_path="receivers.points" if points else "receivers")
     if err.errors:
         name = tv.get("name")  # a bad or misspelt name must not garble the header
         raise ScenarioError(err.errors, source=f"scenario {name if isinstance(name, str) and name else default_name!r}")

@@ -446,12 +446,43 @@ class ReceiverSpec:
     name: str = key("str", resolved=True, doc="label of the receiver", default_text="R1, R2, ...")
 
 
-#: The other form of ``receivers``: one set of distances (names "y=4 m", ...).
+#: The other form of ``receivers``: one set of distances (names "y=4 m", ...), or
+#: ``[[receivers.points]]``, and a receiver grid ``[receivers.grid]`` with either.
 RECEIVER_SET_FIELDS = {
-    "distances": Field("numbers", required=True, unit="m", doc="distances from the centre line"),
+    "distances": Field("numbers", unit="m", doc="distances from the centre line",
+                       default_text="required unless [[receivers.points]] are given"),
     "x": Field("number", unit="m", doc="position along the track",
                default_text="the middle of the track"),
 }
+#: The nested tables of the table form of ``receivers``: (name, many, description).
+RECEIVER_SET_TABLES = (
+    ("points", True, "receiver points (the keys of [[receivers]]) instead of distances; the form "
+     "to list points with a grid"),
+    ("grid", False, "a grid of receivers for a vibration map, alongside the plain receivers"),
+)
+
+# --- receiver grid (vibration maps) ------------------------------------------
+
+#: The most receivers a scenario's grid may hold (a 100 x 100 grid: on soft_regular's ground at
+#: up to 250 Hz about 0.1 s of CPU per receiver, so some 15 minutes on two cores).
+MAX_GRID_RECEIVERS = 10_000
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReceiverGridSpec:
+    """Receivers on a grid for a vibration map (``[receivers.grid]``): every (x, y) of the two
+    axes, m; computed with the plain receivers and written as map.csv and contour maps."""
+
+    x: tuple[float, ...] = key("numbers", required=True, unit="m", doc="positions along the track, "
+                               "strictly increasing, within the loaded sleepers (the grid is every "
+                               "x with every y)")
+    y: tuple[float, ...] = key("numbers", required=True, unit="m", doc="distances from the track "
+                               "centre line, strictly increasing, both sides allowed (negative: the "
+                               "other side); |y| >= 1.5 m (railvib.maps.TRACK_CLEARANCE, the "
+                               f"sleepers' half length); at most {MAX_GRID_RECEIVERS} points in all")
+    band: float | None = positive("Hz", doc="nominal centre of the third-octave band of the "
+                                  "band-level map (one of the analysis bands)",
+                                  default_text="the band of the highest level over the grid")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -535,7 +566,13 @@ class Scenario:
     receivers: tuple[ReceiverSpec, ...] = section(
         ReceiverSpec, "surface receivers: receivers = {distances = [...], x = ...} or a list of "
         "points [[receivers]]; on an axisymmetric ground a receiver on the centre line (y = 0) "
-        "needs analysis.disc_radius", required=True, many=True)
+        "needs analysis.disc_radius.  A vibration map adds [receivers.grid] to the table form "
+        "(distances, or the points as [[receivers.points]]): the plain receivers are run as "
+        "without it, and the grid's points in addition, through the same pass-by and ground",
+        required=True, many=True)
+    #: ``[receivers.grid]``: read with the receivers section, written inside it.
+    receiver_grid: ReceiverGridSpec | None = table(
+        ReceiverGridSpec, "a grid of receivers for a vibration map ([receivers.grid])")
     analysis: AnalysisSpec = section(
         AnalysisSpec, "the analysis options: frequency range, time step, track length and duration, "
         "record length, the dB reference, the criteria and force copies", default=AnalysisSpec())
@@ -573,4 +610,5 @@ RAIL_FIELDS, PAD_FIELDS, SLEEPER_FIELDS, SUPPORT_FIELDS, JOINT_FIELDS = (
 ROUGHNESS_FIELDS = fields_of(RoughnessSpec)
 GROUND_FIELDS, GROUND_TABLES = fields_of(GroundSpec), tables_of(GroundSpec)
 LAYER_FIELDS, RECEIVER_POINT_FIELDS = fields_of(LayerSpec), fields_of(ReceiverSpec)
+RECEIVER_GRID_FIELDS = fields_of(ReceiverGridSpec)
 ANALYSIS_FIELDS, OUTPUT_FIELDS = fields_of(AnalysisSpec), fields_of(OutputSpec)

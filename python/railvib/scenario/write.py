@@ -31,6 +31,8 @@ def scenario_to_dict(s: Scenario) -> dict:
     """Nested dict of plain values (None values left out): the top-level keys, then the sections."""
     out = {name: getattr(s, name) for name in TOP_FIELDS}
     out.update((sec, _plain(getattr(s, sec))) for sec in SECTIONS)
+    if s.receiver_grid is not None:  # [receivers.grid] lives in the table form of the receivers
+        out["receivers"] = {"points": out["receivers"], "grid": _plain(s.receiver_grid)}
     return out
 
 
