@@ -23,7 +23,7 @@ import numpy as np
 from railvib import hybrid, spectra
 
 __all__ = ["ReceiverGrid", "VibrationMap", "receiver_grid", "map_response", "map_table", "map_values",
-           "plot_map", "MAP_QUANTITIES", "TRACK_CLEARANCE"]
+           "plot_map", "map_criteria", "band_of_maximum", "MAP_QUANTITIES", "MAP_CRITERIA", "TRACK_CLEARANCE"]
 
 #: Receivers closer than this to the track centre line (|y|, m) within the
 #: loaded sleepers are on the track itself (the sleepers are about 2.5 m long).
@@ -98,6 +98,11 @@ def check_off_track(grid: ReceiverGrid, loaded_x: tuple[float, float], clearance
                          f"sleepers run from x = {loaded_x[0]:g} to {loaded_x[1]:g} m); keep |y| >= {clearance} m")
 
 
+def _number(x: float) -> str:
+    """``1e-9``, not ``1e-09``."""
+    return f"{x:g}".replace("e-0", "e-").replace("e+0", "e+")
+
+
 def _loaded_span(passby, speed, copies_before: int, copies_after: int) -> tuple[float, float]:
     """First and last loaded sleeper position, m, with the force copies of receiver_response."""
     xs = np.asarray(passby.sleeper_positions, dtype=float)
@@ -170,6 +175,21 @@ def map_table(vmap: VibrationMap, criteria=("iso2631_1989",), *, passage: bool =
     return report_data._receiver_table({"receivers": entries}, f"dB re {r.reference:g} m/s")
 
 
+def map_criteria(criteria) -> tuple[str, ...]:
+    """The criteria of ``criteria`` a map can judge (:data:`MAP_CRITERIA`: those without a
+    velocity history), in their order."""
+    return tuple(c for c in criteria if c in MAP_CRITERIA)
+
+
+def band_of_maximum(vmap: VibrationMap, passage: bool = True) -> float:
+    """The nominal centre, Hz, of the third-octave band with the highest level anywhere on
+    the grid (on the passage-time basis when ``passage`` and known)."""
+    r = vmap.response
+    levels = r.band_levels_passage if passage and r.band_levels_passage is not None else r.band_levels
+    finite = np.where(np.isfinite(levels), levels, -np.inf)
+    return float(r.bands.nominal[int(np.unravel_index(np.argmax(finite), finite.shape)[1])])
+
+
 def map_values(vmap: VibrationMap, quantity: str, *, band: float | None = None,
                criterion: str = "iso2631_1989", passage: bool = True, **criteria_options) -> tuple[np.ndarray, str]:
     """An (n_y, n_x) image of ``quantity`` over the grid and its unit label.
@@ -183,7 +203,7 @@ def map_values(vmap: VibrationMap, quantity: str, *, band: float | None = None,
         raise ValueError(f"quantity = {quantity!r}: must be one of {list(MAP_QUANTITIES)}")
     passage = passage and r.band_levels_passage is not None
     levels = r.band_levels_passage if passage and r.band_levels_passage is not None else r.band_levels
-    unit = f"dB re {r.reference:g} m/s"
+    unit = f"dB re {_number(r.reference)} m/s"
     if quantity == "overall":
         values = spectra.energy_sum_db(levels, axis=1)
     elif quantity == "wm":
@@ -219,20 +239,29 @@ def plot_map(vmap: VibrationMap, quantity: str = "overall", *, band: float | Non
     g = vmap.grid
     if g.x.size < 2 or g.y.size < 2:
         raise ValueError(f"grid: {g.x.size} x {g.y.size} points; a contour map needs at least 2 along each axis")
-    fig = plots.new_figure((7.0, 5.0))
+    fig = plots.new_figure((7.0, 5.4))
     ax = fig.add_subplot()
     finite = image[np.isfinite(image)]
     if finite.size == 0:
         raise ValueError(f"quantity = {quantity!r}: no finite values to map")
     lo, hi = float(finite.min()), float(finite.max())
-    bounds = np.linspace(lo, hi if hi > lo else lo + 1.0, levels + 1)
-    cmap = "RdBu_r" if quantity == "margin" else "viridis"
-    if quantity == "margin" and lo < 0 < hi:
+    diverging = quantity == "margin" and lo < 0 < hi
+    if diverging:
         m = max(-lo, hi)
-        bounds = np.linspace(-m, m, levels + 1)
-    filled = ax.contourf(g.x, g.y, image, levels=bounds, cmap=cmap)
-    if quantity == "margin" and lo < 0 < hi:
-        ax.contour(g.x, g.y, image, levels=[0.0], colors="k", linewidths=1.2)
+        lo, hi = -m, m
+    bounds = _contour_levels(lo, hi, levels)
+    cmap = "RdBu_r" if quantity == "margin" else "viridis"
+    filled = None
+    # One contour plot per side of the track: nothing is interpolated across it.
+    for rows in _sides(g.y):
+        if rows.size < 2:
+            continue
+        filled = ax.contourf(g.x, g.y[rows], image[rows], levels=bounds, cmap=cmap, extend="neither")
+        if diverging:
+            ax.contour(g.x, g.y[rows], image[rows], levels=[0.0], colors="k", linewidths=1.2)
+    if filled is None:
+        raise ValueError(f"grid: y = {g.y.tolist()!r}: a contour map needs at least 2 values of y on one "
+                         "side of the track")
     cbar = fig.colorbar(filled, ax=ax)
     cbar.set_label(f"{MAP_QUANTITIES[quantity]}, {unit}")
     xs = vmap.response.sleeper_positions
@@ -243,12 +272,33 @@ def plot_map(vmap: VibrationMap, quantity: str = "overall", *, band: float | Non
             ax.plot([x0, x1], [side * gauge, side * gauge], color="k", linewidth=1.5,
                     label="rails" if side < 0 else None)
     pts = g.points
-    ax.plot(pts[:, 0], pts[:, 1], ".", color="w", markersize=1.5, alpha=0.6)
+    ax.plot(pts[:, 0], pts[:, 1], ".", color="0.15", markersize=2.0, alpha=0.5, label="receivers")
     ax.set_xlabel("x along the track, m")
     ax.set_ylabel("y across the track, m")
     ax.set_aspect("equal", adjustable="box")
-    ax.legend(loc="upper right", fontsize="small")
+    ax.set_xlim(g.x[0], g.x[-1])
+    ax.set_ylim(g.y[0], g.y[-1])
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncols=3, fontsize="small")
     what = MAP_QUANTITIES[quantity] + (f" at {band:g} Hz" if quantity == "band" else "") + \
         (f" ({criterion})" if quantity == "margin" else "")
-    ax.set_title(title or what)
+    ax.set_title(title or what[0].upper() + what[1:])
     return fig
+
+
+def _sides(y: np.ndarray) -> list[np.ndarray]:
+    """Row indices of the grid on each side of the track (y < 0, y >= 0), or all rows when
+    the grid lies on one side."""
+    below, above = np.flatnonzero(y < 0.0), np.flatnonzero(y >= 0.0)
+    return [rows for rows in (below, above) if rows.size]
+
+
+def _contour_levels(lo: float, hi: float, n: int) -> np.ndarray:
+    """About ``n`` contour intervals over [lo, hi] at round steps (1, 2, 2.5, 5 x 10^k dB)."""
+    from matplotlib import ticker
+
+    if not hi > lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    bounds = np.asarray(ticker.MaxNLocator(n, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi), dtype=float)
+    step = float(bounds[1] - bounds[0])
+    return bounds[(bounds >= lo - step) & (bounds <= hi + step)]

@@ -62,6 +62,8 @@ class ScenarioRun:
     #: What the ground cache had: ``{"used": bool, "hit": bool, "directory": str or
     #: None, "entries": [paths]}`` (``used`` False: the run had no cache).
     ground_cache: dict = field(default_factory=lambda: {"used": False})
+    #: The vibration map of ``[receivers.grid]`` (:class:`railvib.maps.VibrationMap`), or None.
+    vibration_map: Any = None
 
 
 def _stage(progress, message: str) -> None:
@@ -303,6 +305,20 @@ def coupling_options(scenario, built, passby) -> dict:
             "velocity_receivers": np.arange(len(built.receiver_xy))}
 
 
+def _grid_map(scenario, built, passby, pool, progress: bool, cache):
+    """The vibration map of the scenario's ``[receivers.grid]`` (:func:`railvib.maps.map_response`:
+    the coupling in bounded memory, no velocity histories), with the plain receivers' options."""
+    from railvib import maps
+
+    g = scenario.receiver_grid
+    grid = maps.receiver_grid(g.x, g.y)
+    _stage(progress, f"vibration map: {len(g.x)} x {len(g.y)} = {grid.points.shape[0]} receivers ...")
+    options = coupling_options(scenario, built, passby)
+    del options["velocity_receivers"]
+    return maps.map_response(passby, built.ground, grid, executor=pool, cache=cache,
+                             progress=_ground_progress() if progress else None, **options)
+
+
 def run_scenario(scenario, out_dir=None, *, progress: bool = True,
                  workers: int | None = None, cache: hybrid.GroundCache | None = None,
                  force: bool = False) -> ScenarioRun:
@@ -346,7 +362,13 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
                 passby, built.ground, built.receiver_xy, **coupling_options(scenario, built, passby),
                 executor=pool, progress=_ground_progress() if progress else None,
                 cache=cast("hybrid.GroundCache | None", watched))
-        stages["ground_and_coupling"] = time.perf_counter() - t1
+            stages["ground_and_coupling"] = time.perf_counter() - t1
+            vibration_map = None
+            if scenario.receiver_grid is not None:
+                t1 = time.perf_counter()
+                vibration_map = _grid_map(scenario, built, passby, pool, progress,
+                                          cast("hybrid.GroundCache | None", watched))
+                stages["map"] = time.perf_counter() - t1
         criteria = evaluate_criteria(response, a.criteria, passage=a.passage_normalisation,
                                      iso2631_axis=a.iso2631_axis,
                                      iso2631_multiplying_factor=a.iso2631_multiplying_factor,
@@ -355,7 +377,8 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     run = ScenarioRun(scenario=scenario, built=built, passby=passby, response=response,
                       criteria=criteria, stage_seconds=stages, warnings=tuple(warned),
                       caveats=(caveat,) if caveat else (),
-                      ground_cache=watched.said() if watched is not None else {"used": False})
+                      ground_cache=watched.said() if watched is not None else {"used": False},
+                      vibration_map=vibration_map)
     if out_dir is not None:
         _stage(progress, f"writing {out_dir} ...")
         t1 = time.perf_counter()

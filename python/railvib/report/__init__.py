@@ -51,7 +51,14 @@ Files written to DIR:
   values and margins (positive = the criterion is exceeded by that many dB),
   ``"warnings"`` and ``"caveats"`` of the run, ``"ground_cache"`` (whether the
   ground came from the cache, and where) and ``"report"`` (how the PDF was made);
-- ``scenario.toml``: the scenario as run.
+- ``scenario.toml``: the scenario as run;
+- with ``[receivers.grid]`` (a vibration map, :mod:`railvib.report.mapsection`):
+  ``map.csv`` (one row per grid point, the columns of ``receivers.csv`` for the
+  criteria a map can judge), ``map_overall.png``, ``map_wm.png``,
+  ``map_margin.png`` and ``map_band.png`` (contour maps with the track drawn),
+  their section in the report, ``"map"`` in ``summary.json`` and the map's band
+  levels in ``results.npz`` (``map_x``, ``map_y``, ``map_receivers``,
+  ``map_band_levels``, ``map_band_levels_passage``).
 """
 
 from __future__ import annotations
@@ -64,7 +71,7 @@ import numpy as np
 
 from railvib import spectra
 from railvib.io import _out_path, atomic_folder, write_csv, write_json
-from railvib.report import content
+from railvib.report import content, mapsection
 from railvib.report.data import (CRITERION_VALUE_UNITS, WEIGHTED_OVERALL, _bands_long, _judged_levels,
                                  _narrow_band, _nearest_sleepers, _receiver_table, _summary,
                                  ground_grid_indices, write_netcdf)
@@ -105,8 +112,9 @@ def report_text(run: ScenarioRun, summary: dict, rows: list, definitions: dict, 
 
 
 def write_report_pages(run: ScenarioRun, summary: dict, folder: Path, figures: list, basis: str,
-                       *, pdf_engine: str | None = None) -> dict:
-    """Write ``report.html`` and ``report.pdf`` into ``folder``; return how the PDF was made."""
+                       *, pdf_engine: str | None = None, map_figures: list | None = None) -> dict:
+    """Write ``report.html`` and ``report.pdf`` into ``folder``; return how the PDF was made.
+    ``map_figures``: the vibration map's ``(file name, caption)`` (its own section)."""
     from railvib.report import html, pdf
 
     rows = content.criteria_rows(run)
@@ -114,12 +122,28 @@ def write_report_pages(run: ScenarioRun, summary: dict, folder: Path, figures: l
     sections = content.parameter_sections(run.scenario, run.built)
     page = html.page(summary, criteria_rows=rows, definitions=definitions, sections=sections,
                      figures=figures, scenario_toml=run.scenario.to_toml(),
-                     description=run.scenario.description or "")
+                     description=run.scenario.description or "",
+                     map_section=mapsection.html_section(summary.get("map"), list(map_figures or [])))
     (folder / "report.html").write_text(page, encoding="utf-8")
     return pdf.write_pdf(folder / "report.html", folder / "report.pdf",
-                         text=report_text(run, summary, rows, definitions, sections),
+                         text=report_text(run, summary, rows, definitions, sections)
+                         + mapsection.text_lines(summary.get("map")),
                          title=f"Ground-borne vibration: scenario {run.scenario.name}",
-                         figures=figures, engine=pdf_engine)
+                         figures=list(figures) + list(map_figures or []), engine=pdf_engine)
+
+
+def _map_arrays(run: ScenarioRun) -> dict:
+    """The vibration map's arrays of results.npz (none without a grid): the grid's axes and
+    points, m, and its band levels (receiver, band), dB re the reference."""
+    vmap = getattr(run, "vibration_map", None)
+    if vmap is None:
+        return {}
+    r = vmap.response
+    out = {"map_x": vmap.grid.x, "map_y": vmap.grid.y, "map_receivers": r.receivers,
+           "map_band_levels": r.band_levels}
+    if r.band_levels_passage is not None:
+        out["map_band_levels_passage"] = r.band_levels_passage
+    return out
 
 
 def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
@@ -138,6 +162,9 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
     nearest = _nearest_sleepers(run)
     narrow = _narrow_band(run, nearest, outputs.spectra)
     summary = _summary(run)
+    map_info = mapsection.map_summary(run)
+    if map_info is not None:
+        summary["map"] = map_info
     with atomic_folder(out, force=force) as tmp:
         b = r.bands
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
@@ -177,6 +204,7 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
                 **({} if r.band_levels_passage is None else {"band_levels_passage": r.band_levels_passage}),  # type: ignore[arg-type]
                 # The full (receiver, sleeper, frequency) mobility array is large (a
                 # GroundCache keeps it); the file holds the nearest sleeper's per receiver.
+                **_map_arrays(run),
                 nearest_sleeper=nearest, loaded_sleeper_positions=r.sleeper_positions,
                 sleeper_positions=run.passby.sleeper_positions,
                 receiver_names=np.array(names), scenario_toml=np.array(run.scenario.to_toml()),
@@ -190,9 +218,12 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
         if outputs.data == "netcdf":
             write_netcdf(tmp / "results.nc", run, nearest, narrow, summary)
         figure_list = write_figures(run, tmp, levels, basis, passage) if outputs.figures else []
+        map_figures = [] if map_info is None else mapsection.write_map_files(
+            run, tmp, map_info, csv=outputs.csv, figures=outputs.figures)
         (tmp / "scenario.toml").write_text(run.scenario.to_toml(), encoding="utf-8")
         if outputs.report:
-            summary["report"] = write_report_pages(run, summary, tmp, figure_list, basis)
+            summary["report"] = write_report_pages(run, summary, tmp, figure_list, basis,
+                                                   map_figures=map_figures)
         write_json(tmp / "summary.json", summary)
     return out
 

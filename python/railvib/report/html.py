@@ -136,13 +136,14 @@ def _sections(sections: list) -> str:
 
 
 def page(summary: dict, *, criteria_rows: list, definitions: dict, sections: list,
-         figures: list, scenario_toml: str, description: str = "") -> str:
+         figures: list, scenario_toml: str, description: str = "", map_section: str = "") -> str:
     """The HTML text of ``report.html``.
 
     ``summary``: the content of summary.json; ``criteria_rows``:
     :func:`railvib.report.content.criteria_rows`; ``definitions``: one sentence per
     criterion; ``sections``: :func:`railvib.report.content.parameter_sections`;
-    ``figures``: ``(file name, caption)`` pairs; ``scenario_toml``: the scenario.
+    ``figures``: ``(file name, caption)`` pairs; ``scenario_toml``: the scenario;
+    ``map_section``: the HTML of the vibration map (:func:`railvib.report.mapsection.html_section`).
     """
     lv = summary["levels"]
     t_v = f", passage time t_v = {lv['passage_time_s']:.2f} s" if lv.get("passage_time_s") else ""
@@ -169,6 +170,7 @@ train/track simulation, ground transfer mobilities, receiver spectra. Levels: {_
 {_criteria_table(criteria_rows, definitions)}
 <h2>Figures</h2>
 {figs}
+{map_section}
 <h2 class="newpage">Inputs</h2>
 <p>As <code>railvib check</code> lists them: defaults filled in, SI units.</p>
 {_parameters(sections)}

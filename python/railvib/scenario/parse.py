@@ -352,7 +352,7 @@ def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] |
             return None
         return 0.5 * track_length
 
-    out: list[ReceiverSpec] | None = []
+    out: list[ReceiverSpec] | None
     if isinstance(raw, dict):
         vals = _check_table("receivers", raw, RECEIVER_SET_FIELDS, err,
                             tables=tuple(name for name, _, _ in RECEIVER_SET_TABLES))
@@ -379,8 +379,7 @@ def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] |
             x = vals["x"] if vals["x"] is not None else middle("receivers.x")
             if x is None:
                 return None
-            for d in vals["distances"]:
-                out.append(ReceiverSpec(name=f"y={d:g} m", x=x, y=d))
+            out = [ReceiverSpec(name=f"y={d:g} m", x=x, y=d) for d in vals["distances"]]
     elif isinstance(raw, list):
         for i, item in enumerate(raw):
             if isinstance(item, dict) and "grid" in item:
