@@ -261,8 +261,10 @@ def test_module_has_no_dynamic_code_paths():
 # Built-in scenarios (thesis chapter 5)
 # ---------------------------------------------------------------------------
 
-EXPECTED_BUILTINS = {f"{g}_{c}" for g in ("soft", "stiff", "horstwalde", "two_layer")
-                     for c in ("regular", "joint")}
+THESIS_CASES = {f"{g}_{c}" for g in ("soft", "stiff", "horstwalde", "two_layer")
+                for c in ("regular", "joint")}
+#: The thesis cases and a vibration map of one of them (tests/test_map_scenario.py).
+EXPECTED_BUILTINS = THESIS_CASES | {"soft_regular_map"}
 
 
 def test_builtin_names():
@@ -271,7 +273,7 @@ def test_builtin_names():
         sc.builtin_scenario("soft_jiont")
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED_BUILTINS))
+@pytest.mark.parametrize("name", sorted(THESIS_CASES))
 def test_builtin_scenarios_are_the_thesis_cases(name):
     s = sc.builtin_scenario(name)
     ground_name, case = name.rsplit("_", 1)
