@@ -107,6 +107,11 @@ def test_builtin_map_scenario_has_a_grid_on_both_sides():
     for r in s.receivers:
         assert r.x in g.x
     assert 10.0 in g.y
+    from railvib import inspect_inputs
+
+    lines = inspect_inputs.resolved_inputs(s)  # what railvib check prints
+    assert "  grid (a vibration map): 9 x 12 = 108 receivers, x = 40 .. 80 m (9 values), y = -20 .. 20 m " \
+           "(12 values)" in lines
 
 
 # ---------------------------------------------------------------- the run through the CLI
@@ -179,7 +184,7 @@ def test_map_table_at_the_plain_receivers_equals_the_plain_run(grid_run):
                                                                          abs=0.05)
 
 
-def test_map_section_without_a_limit_criterion_has_no_margin_map():
+def test_map_section_without_a_limit_criterion_has_no_margin_map(tmp_path):
     text = GRID_SCENARIO.replace('criteria = ["iso2631_1989", "fta", "din4150", "vdv", "iso2631_wm"]',
                                  'criteria = ["iso2631_wm"]')
     assert text != GRID_SCENARIO
@@ -194,6 +199,26 @@ def test_map_section_without_a_limit_criterion_has_no_margin_map():
     r = result.vibration_map.response
     k = np.unravel_index(np.argmax(r.band_levels_passage), r.band_levels_passage.shape)
     assert summary["band_hz"] == r.bands.nominal[k[1]] == maps.band_of_maximum(result.vibration_map)
+    # the PDF drawn without Chromium has a page per map and the map's text
+    from railvib import report
+    from railvib.report import data as report_data
+    from railvib.report.pdf import pdf_page_count
+
+    pages = {}
+    for with_map in (False, True):
+        folder = tmp_path / str(with_map)
+        folder.mkdir()
+        info = report_data._summary(result)
+        figures = []
+        if with_map:
+            info["map"] = summary
+            figures = mapsection.write_map_files(result, folder, summary, csv=False, figures=True)
+            assert [name for name, _ in figures] == names
+        report.write_report_pages(result, info, folder, [], "basis", pdf_engine="matplotlib",
+                                  map_figures=figures)
+        pages[with_map] = pdf_page_count(folder / "report.pdf")
+    assert pages[True] == pages[False] + 3
+    assert "Vibration map" in (tmp_path / "True" / "report.html").read_text(encoding="utf-8")
 
 
 @pytest.mark.slow

@@ -188,6 +188,17 @@ def _derived(built) -> tuple[list[str], list[str]]:
     return lines, found
 
 
+def _grid_lines(grid) -> list[str]:
+    """The receiver grid of a vibration map ([receivers.grid]) in words (none without one)."""
+    if grid is None:
+        return []
+    return [f"  grid (a vibration map): {len(grid.x)} x {len(grid.y)} = {len(grid.x) * len(grid.y)} receivers, "
+            f"x = {grid.x[0]:g} .. {grid.x[-1]:g} m ({len(grid.x)} values), y = {grid.y[0]:g} .. "
+            f"{grid.y[-1]:g} m ({len(grid.y)} values)",
+            "    band map at " + (f"{grid.band:g} Hz" if grid.band is not None
+                                  else "the band of the highest level over the grid")]
+
+
 def resolved_sections(scenario, built=None) -> list[tuple[str, list[str]]]:
     """What :func:`resolved_inputs` prints, as ``(header, lines)`` per section
     (``"[train]"``, ..., ``"derived:"``, ``"warnings:"``); the run report shows the
@@ -220,7 +231,8 @@ def resolved_sections(scenario, built=None) -> list[tuple[str, list[str]]]:
                       if s.track.preset else ""), track),
         ("[roughness]" + (f" (preset {s.roughness.preset!r})" if s.roughness.preset else ""), rough),
         ("[ground]" + (f" (preset {s.ground.preset!r})" if s.ground.preset else ""), ground),
-        ("[receivers]", [f"  {r.name}: x = {r.x:g} m, y = {r.y:g} m" for r in s.receivers]),
+        ("[receivers]", [f"  {r.name}: x = {r.x:g} m, y = {r.y:g} m" for r in s.receivers]
+         + _grid_lines(s.receiver_grid)),
         ("[analysis]", _spec_lines(s.analysis, sc.ANALYSIS_FIELDS)),
         ("[outputs]", _spec_lines(s.outputs, sc.OUTPUT_FIELDS)),
         ("derived:", derived),
