@@ -148,7 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "mobilities, evaluate the criteria and write DIR/ (CSV tables including "
                     "receivers.csv and bands_long.csv, results.npz, summary.json, PNG figures, "
                     "report.html and report.pdf; passby.npz and the histories with [outputs] "
-                    "time_histories = true) atomically. An existing DIR is replaced only if it is "
+                    "time_histories = true; map.csv and the map_*.png contour maps with "
+                    "[receivers.grid]) atomically. An existing DIR is replaced only if it is "
                     "empty or a railvib output folder, unless --force. 'railvib check' shows what "
                     f"a scenario resolves to; 'railvib presets' lists the built-in scenarios; "
                     f"the scenario keys are in {SCENARIO_REFERENCE}.",
