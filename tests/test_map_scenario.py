@@ -233,3 +233,23 @@ def test_builtin_map_scenario_runs_and_agrees_with_its_receivers():
         if hit.size:
             np.testing.assert_allclose(vmap.response.band_levels_passage[hit[0]], r.band_levels_passage[i],
                                        atol=0.05, rtol=0)
+
+
+def test_a_map_too_big_for_the_memory_is_refused_by_its_key(monkeypatch):
+    # 100 x 100 receivers: the map's PSD and its coupling blocks (bounded by the coupling's
+    # memory budget) count in the run's memory estimate, and the grid is named as the cause.
+    xs = ", ".join(f"{20 + 0.4 * i:g}" for i in range(100))
+    ys = ", ".join(f"{v:g}" for v in np.r_[-np.geomspace(30, 2, 50), np.geomspace(2, 30, 50)])
+    text = GRID_SCENARIO.replace("x = [30.0, 40.0, 50.0]", f"x = [{xs}]").replace(
+        "y = [-10.0, -4.0, 4.0, 10.0]", f"y = [{ys}]")
+    monkeypatch.setattr(scenario, "available_memory", lambda: (1e9, "a test"))
+    with pytest.raises(scenario.ScenarioError) as info:
+        _load(text)
+    msg = info.value.errors[0]
+    assert msg.startswith("receivers.grid: the run would need about"), msg
+    assert "map: vibration map of 10000 receivers" in msg and "fewer grid points (here 10000)" in msg
+    # the same grid fits in more memory, and the plain run alone in this one
+    monkeypatch.setattr(scenario, "available_memory", lambda: (8e9, "a test"))
+    assert _load(text).receiver_grid is not None
+    monkeypatch.setattr(scenario, "available_memory", lambda: (1e9, "a test"))
+    assert _load(GRID_SCENARIO).receiver_grid is not None

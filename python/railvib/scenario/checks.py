@@ -62,6 +62,7 @@ class RunSize:
     n_receivers: int
     n_frequencies: int           #: FFT bins inside the analysis bands
     n_ground_frequencies: int    #: frequencies at which the ground is evaluated
+    n_map_receivers: int = 0     #: receivers of the grid of a vibration map ([receivers.grid])
 
     @property
     def bin_spacing(self) -> float:
@@ -143,7 +144,9 @@ def _run_size(s: Scenario, train, track) -> RunSize:
                    n_channels=buffers["n_channels"] + 1, records_bytes=buffers["records"],
                    fe_track_bytes=buffers["track"], profile_samples=profile, n_loaded=n_loaded,
                    loaded_extent=extent, n_coupled=n_coupled, n_fft=n_fft,
-                   n_receivers=len(s.receivers), n_frequencies=n_freq, n_ground_frequencies=n_ground)
+                   n_receivers=len(s.receivers), n_frequencies=n_freq, n_ground_frequencies=n_ground,
+                   n_map_receivers=0 if s.receiver_grid is None else
+                   len(s.receiver_grid.x) * len(s.receiver_grid.y))
 
 
 @dataclass(frozen=True)
@@ -204,11 +207,25 @@ def ground_memory(size: RunSize) -> MemoryStage:
     return MemoryStage("ground", held, transient, what)
 
 
+def map_memory(size: RunSize) -> MemoryStage:
+    """A vibration map's velocity PSD (grid receiver, frequency), held; transient: its coupling,
+    the coarse receptances of blocks of receivers within the coupling's memory budget
+    (railvib.hybrid.COUPLING_MEMORY_BUDGET) and the ground's distance tables."""
+    from railvib.hybrid import COUPLING_MEMORY_BUDGET
+
+    n = size.n_map_receivers
+    held = n * size.n_frequencies * _F8
+    transient = min(float(COUPLING_MEMORY_BUDGET), n * size.n_loaded * size.n_ground_frequencies * _C16)
+    what = (f"vibration map of {n} receivers: PSD of {size.n_frequencies} frequencies each "
+            f"({held / 1e9:.3g} GB), coupling blocks ({transient / 1e9:.3g} GB)")
+    return MemoryStage("map", held, transient, what)
+
+
 def memory_estimate(size: RunSize) -> tuple[float, tuple[MemoryStage, ...]]:
     """Peak memory of a run, bytes, and its stages.  What a stage holds stays alive to the
     end (the pass-by through the coupling, the spectra through the ground evaluation), so
     the peak is the interpreter and libraries, everything held, and the largest work array."""
-    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size))
+    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size), map_memory(size))
     return (_BASE_BYTES + sum(st.held for st in stages) + max(st.transient for st in stages),
             stages)
 
@@ -226,6 +243,8 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
         "space": size.n_sleepers / 300.0,
         "copies": (1 + copies) / 10.0,
         "receivers": size.n_receivers / 10.0,
+        # a map's PSD row is a tenth of a plain receiver's ground mobilities, or less
+        "receivers.grid": size.n_map_receivers / 100.0,
     }
     which = max(factors, key=factors.__getitem__)
     if which == "duration":
@@ -245,6 +264,8 @@ def _memory_driver(s: Scenario, size: RunSize) -> tuple[str, Any, str]:
                 "fewer analysis.force_copies_before / force_copies_after")
     if which == "receivers":
         return "receivers", _NOVALUE, f"fewer receivers (here {size.n_receivers})"
+    if which == "receivers.grid":
+        return "receivers.grid", _NOVALUE, f"fewer grid points (here {size.n_map_receivers})"
     if size.sleeper_spacing < 0.3:
         return "track.sleeper_spacing", size.sleeper_spacing, "a larger track.sleeper_spacing (fewer sleepers)"
     if a.track_length is not None:
