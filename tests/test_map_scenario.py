@@ -253,3 +253,21 @@ def test_a_map_too_big_for_the_memory_is_refused_by_its_key(monkeypatch):
     assert _load(text).receiver_grid is not None
     monkeypatch.setattr(scenario, "available_memory", lambda: (1e9, "a test"))
     assert _load(GRID_SCENARIO).receiver_grid is not None
+
+
+def test_netcdf_output_holds_the_map(tmp_path):
+    from scipy.io import netcdf_file
+
+    text = GRID_SCENARIO.replace("[analysis]", '[outputs]\ndata = "netcdf"\nreport = false\nfigures = false\n'
+                                 "[analysis]", 1)
+    assert text != GRID_SCENARIO
+    with pytest.warns(UserWarning, match="passby.time"):
+        result = run.run_scenario(_load(text), tmp_path / "out", progress=False, workers=1)
+    with netcdf_file(tmp_path / "out" / "results.nc", "r", mmap=False) as nc:
+        levels = nc.variables["map_velocity_level"][:].copy()
+        x, y = nc.variables["map_receiver_x"][:].copy(), nc.variables["map_receiver_y"][:].copy()
+        assert nc.variables["map_velocity_level"].units.decode() == "dB re 1e-09 m/s"
+    m = result.vibration_map.response
+    np.testing.assert_array_equal(levels[:, 1], m.band_levels_passage)
+    np.testing.assert_array_equal(np.column_stack([x, y]), m.receivers)
+    assert (tmp_path / "out" / "map.csv").is_file() and not (tmp_path / "out" / "map_overall.png").exists()

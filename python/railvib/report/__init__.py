@@ -58,7 +58,7 @@ Files written to DIR:
   ``map_margin.png`` and ``map_band.png`` (contour maps with the track drawn),
   their section in the report, ``"map"`` in ``summary.json`` and the map's band
   levels in ``results.npz`` (``map_x``, ``map_y``, ``map_receivers``,
-  ``map_band_levels``, ``map_band_levels_passage``).
+  ``map_band_levels``, ``map_band_levels_passage``; in results.nc ``map_velocity_level``).
 """
 
 from __future__ import annotations

@@ -155,7 +155,8 @@ def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | Non
 
     Dimensions ``receiver``, ``band``, ``basis`` (0: over T, 1: normalised to
     t_v), ``frequency`` (the grid of ``[outputs] spectra``), ``loaded_sleeper``,
-    and with ``time_histories`` ``time``; every variable has ``units`` and
+    with ``time_histories`` ``time``, with a vibration map ``map_x``, ``map_y`` and
+    ``map_receiver`` (its ``map_velocity_level``); every variable has ``units`` and
     ``long_name``.  netCDF-3 has no complex numbers: the mobility is stored as
     ``nearest_sleeper_mobility_real`` and ``_imag``.  Names are character
     arrays (dimension ``name_length``).  Global attributes: ``Conventions``,
@@ -185,6 +186,9 @@ def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | Non
             dims["frequency"] = narrow["frequency"].size
         if run.scenario.outputs.time_histories:
             dims["time"] = r.time.size
+        vmap = getattr(run, "vibration_map", None)
+        if vmap is not None:  # [receivers.grid]: the map's points and levels on their own dimensions
+            dims.update(map_x=vmap.grid.x.size, map_y=vmap.grid.y.size, map_receiver=vmap.grid.points.shape[0])
         for dim, size in dims.items():
             nc.createDimension(dim, size)
 
@@ -232,6 +236,20 @@ def write_netcdf(path, run: ScenarioRun, nearest: np.ndarray, narrow: dict | Non
                 "m s-1 N-1", "transfer mobility from the nearest sleeper, real part")
             var("nearest_sleeper_mobility_imag", narrow["mobility"].imag, ("receiver", "frequency"),
                 "m s-1 N-1", "transfer mobility from the nearest sleeper, imaginary part")
+        if vmap is not None:
+            m = vmap.response
+            var("map_x", vmap.grid.x, ("map_x",), "m", "vibration map: positions along the track")
+            var("map_y", vmap.grid.y, ("map_y",), "m", "vibration map: distances from the track centre line")
+            var("map_receiver_x", m.receivers[:, 0], ("map_receiver",), "m",
+                "vibration map receiver position along the track (receiver k at map_x[k % n_x], map_y[k // n_x])")
+            var("map_receiver_y", m.receivers[:, 1], ("map_receiver",), "m",
+                "vibration map receiver distance from the track centre line")
+            map_passage = (m.band_levels_passage if m.band_levels_passage is not None
+                           else np.full_like(m.band_levels, np.nan))
+            map_levels = np.stack([m.band_levels, map_passage], axis=1)
+            var("map_velocity_level", np.where(np.isfinite(map_levels), map_levels, np.nan),
+                ("map_receiver", "basis", "band"), ref,
+                "vibration map: third-octave r.m.s. vertical velocity level", _FillValue=np.nan)
         if run.scenario.outputs.time_histories:
             var("time", r.time, ("time",), "s", "time")
             var("velocity", r.velocity, ("receiver", "time"), "m s-1",
