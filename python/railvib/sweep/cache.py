@@ -1,6 +1,6 @@
 """The study cache: ground receptances and pass-bys, content-addressed, in one shared folder.
 
-:class:`StudyCache` is the :class:`railvib.hybrid.GroundCache` (its ground entries,
+:class:`StudyCache` is the :class:`railvib.cache.GroundCache` (its ground entries,
 keys and on-disk format unchanged: ``<key>.npz`` holding the receptances and a JSON
 record with the SHA-256 of the values) grown by
 
@@ -35,7 +35,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from railvib import hybrid
+from railvib.cache import GroundCache, _warn_cache_once
 
 __all__ = ["StudyCache", "passby_key", "passby_inputs"]
 
@@ -81,8 +81,8 @@ def _file_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-class StudyCache(hybrid.GroundCache):
-    """A :class:`railvib.hybrid.GroundCache` that also stores pass-bys (see the module doc).
+class StudyCache(GroundCache):
+    """A :class:`railvib.cache.GroundCache` that also stores pass-bys (see the module doc).
 
     ``directory``: the shared folder (None: in memory only, within one process).
     ``max_bytes``: optional size limit of the folder, least recently used entries evicted.
@@ -163,7 +163,7 @@ class StudyCache(hybrid.GroundCache):
             passby = timedomain.PassBy.load(data)
         except Exception as exc:  # a truncated, edited or foreign entry: recomputed by the caller
             self.corrupted.append(str(data))
-            hybrid._warn_cache_once(data, f"pass-by cache entry {data}: {' '.join(str(exc).split())[:160]}; "
+            _warn_cache_once(data, f"pass-by cache entry {data}: {' '.join(str(exc).split())[:160]}; "
                                           "recomputing it")
             self.passby_misses += 1
             return None
@@ -196,7 +196,7 @@ class StudyCache(hybrid.GroundCache):
             os.replace(tmp, data)
             os.replace(tmp_rec, record)
         except OSError as exc:
-            hybrid._warn_cache_once(data, f"pass-by cache entry {data}: could not be written "
+            _warn_cache_once(data, f"pass-by cache entry {data}: could not be written "
                                           f"({exc.strerror or exc}); the study goes on without it")
             for t in tmps:
                 with contextlib.suppress(OSError):
@@ -239,7 +239,7 @@ class StudyCache(hybrid.GroundCache):
                 json.dump(rec, fh)
             os.replace(tmp, path)
         except OSError as exc:
-            hybrid._warn_cache_once(path, f"case cache entry {path}: could not be written "
+            _warn_cache_once(path, f"case cache entry {path}: could not be written "
                                           f"({exc.strerror or exc}); the study goes on without it")
             if tmp is not None:
                 with contextlib.suppress(OSError):
