@@ -507,3 +507,62 @@ def test_shared_grid_of_a_frequency_block_matches_the_direct_transform():
                     scale = np.abs(direct[comp]).max(axis=1, keepdims=True)
                     err = np.abs(fast[comp] - direct[comp]) / scale
                     assert err.max() < 1e-5, (name, f[0], comp, a, depth, err.max())
+
+
+# ------------------------------------------------------- product integration
+
+
+def _count_stiffness_points(monkeypatch):
+    from railvib.ground import _stiffness as st
+
+    counted = {"points": 0}
+    original = st.flexibility
+
+    def counting(k, omega, *args, **kwargs):
+        counted["points"] += np.size(k)
+        return original(k, omega, *args, **kwargs)
+
+    monkeypatch.setattr(st, "flexibility", counting)
+    return counted
+
+
+def test_integrand_is_evaluated_on_its_own_panels_not_the_bessel_panels(monkeypatch):
+    # soft_regular-like distances (4-81 m): at 250 Hz the Bessel oscillation at
+    # 81 m sets about 3200 quadrature nodes per frequency, but the integrand is
+    # smooth on the scale of the damping-broadened poles (eta k): it is evaluated
+    # at fewer than 1000 wavenumbers per frequency (576 measured; 3232 before).
+    counted = _count_stiffness_points(monkeypatch)
+    r = np.hypot(np.arange(-80.0, 81.0, 1.016) + 0.3, 4.0)[::10]
+    f = 250.0 + 0.25 * np.arange(64)
+    u = ground("soft").surface_receptance(f, r)
+    assert np.all(np.isfinite(u))
+    assert counted["points"] / f.size < 1000, counted["points"] / f.size
+
+
+def test_product_integration_matches_the_direct_transform_where_panels_merge(monkeypatch):
+    # 64 ground frequencies on one grid (as hybrid evaluates them) and distances
+    # 4-81 m, where integrand panels merge many Bessel panels (checked by the
+    # count of stiffness evaluations): against the direct form (one grid per
+    # frequency, the integrand at every quadrature node).  Measured < 4e-7 of
+    # the largest response at a frequency (< 4e-6 dB); tolerance 2e-6 (2e-5 dB).
+    r = np.hypot(np.arange(-80.0, 81.0, 1.016) + 0.3, 4.0)[::7]
+    sel = np.array([0, 37, 63])
+    cases = (("soft", 250.0, ("zz", "rr", "tt"), 0.0, 0.0), ("soft", 140.0, ("zz",), 0.3, 0.0),
+             ("soft", 140.0, ("rz",), 0.0, 1.5), ("stiff", 250.0, ("zz",), 0.0, 0.0),
+             ("two_layer", 250.0, ("zz",), 0.0, 0.0))
+    counted = _count_stiffness_points(monkeypatch)
+    for name, f0, comps, a, depth in cases:
+        model = ground(name)
+        f = f0 + 0.25 * np.arange(64)
+        args = (r, comps, 0.0, depth, a, 1.0, 1.0, model._check_damping())
+        counted["points"] = 0
+        fast = model._hankel(f, *args)
+        fast_per_f = counted["points"] / f.size
+        counted["points"] = 0
+        direct = model._hankel_direct(f[sel], *args)
+        direct_per_f = counted["points"] / sel.size
+        assert fast_per_f < 0.6 * direct_per_f, (name, f0, fast_per_f, direct_per_f)
+        for comp in comps:
+            scale = np.abs(direct[comp]).max(axis=1, keepdims=True)
+            err = np.abs(fast[comp][sel] - direct[comp]) / scale
+            assert err.max() < 2e-6, (name, f0, comp, a, depth, err.max())

@@ -1195,7 +1195,9 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
               unique.size <= DISTANCE_GRID_SAVING * distance_grid(*d_range, step(f_eval[-1])).size))
     if exact:
         call = _DistanceBlock(ground, options, nodes=unique)
-        chunk = GROUND_CHUNK
+        # as many frequencies per call as on a distance grid: the layered ground's
+        # Hankel transform builds its Bessel moments once per call (per group)
+        chunk = DISTANCE_CHUNK
     else:
         if unique[0] == 0.0:
             raise ValueError("receivers: a receiver at a sleeper (distance 0) needs the exact distances "

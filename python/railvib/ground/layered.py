@@ -81,6 +81,13 @@ _GROUP_RATIO = 1.5
 _GROUP_SIZE = 64
 #: Bessel-matrix entries (nodes x distances) computed at once
 _BESSEL_BLOCK = 1 << 21
+#: integrand panel width / (eta k) through the poles and branch points (merged panels of
+#: the product integration in LayeredHalfspace._hankel_group)
+_INTEGRAND_POLE_PANEL = 0.35
+#: integrand panel width times the depth of the layering, at most
+_INTEGRAND_PHASE = 0.5
+#: integrand panel width / k_lo below the branch points (k < k_lo)
+_INTEGRAND_LOW = 0.1
 #: (Bessel order, kernel mix) of each axisymmetric component, in units of 1/(2 pi)
 _ORDER_TERMS: dict[str, list[tuple[int, dict[str, complex]]]] = {
     "zz": [(0, {"zz": 1.0})],
@@ -449,7 +456,14 @@ class LayeredHalfspace(GroundModel):
     # ------------------------------------------------------------ integration
 
     def _grid(self, omega, r_max, load_radius, res, rng, eta_min, dz, r_min=np.inf):
-        """Real-axis Gauss-Legendre nodes and weights in k for circular frequencies ``omega``.
+        """Real-axis Gauss-Legendre nodes and weights in k for circular frequencies ``omega``
+        (the panels of :meth:`_grid_edges`): ``(nodes, weights, k_end)``."""
+        edges, k_end = self._grid_edges(omega, r_max, load_radius, res, rng, eta_min, dz, r_min)
+        nodes, weights = _gauss_panels(edges)
+        return nodes, weights, k_end
+
+    def _grid_edges(self, omega, r_max, load_radius, res, rng, eta_min, dz, r_min=np.inf):
+        """Real-axis panel edges in k for circular frequencies ``omega``, and ``k_end``.
 
         ``omega`` is one circular frequency (rad/s) or an array of them that
         share the grid: every panel is then at most as wide as the grid of each
@@ -457,8 +471,8 @@ class LayeredHalfspace(GroundModel):
         lowest frequency's ``k_lo`` to the highest one's ``k_hi``, the end is
         the largest ``k_end``); for a single frequency the grid is the same.
 
-        Returns ``(nodes, weights, k_end)``; the integral beyond ``k_end`` is
-        taken along the complex paths of :meth:`_tail_grid` (point loads) or
+        Returns ``(edges, k_end)`` (8-point Gauss-Legendre panels between the
+        edges, :func:`_gauss_panels`); the integral beyond ``k_end`` is taken along the complex paths of :meth:`_tail_grid` (point loads) or
         is included here (disc loads: the real axis is carried further).
         """
         om = np.atleast_1d(np.asarray(omega, dtype=float))
@@ -495,15 +509,17 @@ class LayeredHalfspace(GroundModel):
         # k r >= 8 for every receiver, so that the large Y_n parts cannot cancel
         k_end = max(k_end, _TAIL_KR / r_min)
         edges.extend(_graded(k_hi, k_end, w_smooth / res, 0.25 / res))
-        e = np.asarray(edges)
-        width = np.diff(e)
-        nodes = (e[:-1, None] + width[:, None] * _GL_X[None, :]).ravel()
-        weights = (width[:, None] * _GL_W[None, :]).ravel()
-        return nodes, weights, k_end
+        return np.asarray(edges), k_end
 
     @staticmethod
     def _tail_grid(r_min, r_max, res, rng, dz):
-        """Nodes t >= 0 and weights for the complex tail paths k = K0 +- 1j t.
+        """Nodes t >= 0 and weights for the complex tail paths k = K0 +- 1j t
+        (the panels of :meth:`_tail_edges`)."""
+        return _gauss_panels(LayeredHalfspace._tail_edges(r_min, r_max, res, rng, dz))
+
+    @staticmethod
+    def _tail_edges(r_min, r_max, res, rng, dz):
+        """Panel edges in t >= 0 for the complex tail paths k = K0 +- 1j t.
 
         The Hankel-function factors decay as exp(-t r): geometric panels from
         0.5 / r_max up to t = 40 / r_min (exp(-40)).
@@ -515,11 +531,7 @@ class LayeredHalfspace(GroundModel):
         while edges[-1] < t_end:
             edges.append(min(edges[-1] + min(w, w_cap), t_end))
             w *= 1.0 + 0.5 / res
-        e = np.asarray(edges)
-        width = np.diff(e)
-        nodes = (e[:-1, None] + width[:, None] * _GL_X[None, :]).ravel()
-        weights = (width[:, None] * _GL_W[None, :]).ravel()
-        return nodes, weights
+        return np.asarray(edges)
 
     def _asymptotes(self, omega):
         """Large-k asymptotes of k * kernel for a surface load on the top layer.
@@ -568,28 +580,53 @@ class LayeredHalfspace(GroundModel):
         to the real axis).  :meth:`_hankel_direct` is the plain reference.
         """
         out = {comp: np.empty((freq.size, r.size), dtype=complex) for comp in comps}
+        hankel_cache: dict = {}
         for sel in _frequency_groups(freq):
-            part = self._hankel_group(freq[sel], r, comps, zl, zr, a, res, rng, eta_min)
+            part = self._hankel_group(freq[sel], r, comps, zl, zr, a, res, rng, eta_min, hankel_cache)
             for comp in comps:
                 out[comp][sel] = part[comp]
         return out
 
-    def _hankel_group(self, freq, r, comps, zl, zr, a, res, rng, eta_min):
-        """:meth:`_hankel` for frequencies that share one wavenumber grid."""
+    def _hankel_group(self, freq, r, comps, zl, zr, a, res, rng, eta_min, hankel_cache=None):
+        """:meth:`_hankel` for frequencies that share one wavenumber grid.
+
+        Product integration (Filon type): the Bessel oscillation at the
+        farthest distance sets the panels of the quadrature (:meth:`_grid`,
+        :meth:`_tail_grid`, the grid of :meth:`_hankel_direct`), but the
+        integrand varies on its own, wider scales (the damping-broadened
+        poles, the branch points, the layers).  Consecutive panels are merged
+        into integrand panels (:func:`_merge_panels`, widths
+        :meth:`_integrand_widths`), the integrand is evaluated at their
+        8 Gauss-Legendre nodes only and, inside each, taken as its degree-7
+        interpolating polynomial.  The transform of all distances is then
+        ``integrand @ M`` with the moments ``M = P B``: the Lagrange weights of
+        the integrand nodes at the quadrature nodes, times the quadrature
+        weights (and a disc load's spectrum), times the Bessel / Hankel matrix
+        ``B`` at the quadrature nodes, built once per group of frequencies.
+        Where no panels merge (low frequencies, short distances) this is the
+        quadrature of :meth:`_hankel_direct` itself.
+        """
         omega = 2.0 * np.pi * freq
         r_max, r_min = float(np.max(r)), float(np.min(r))
         dz = abs(zl - zr)
         contour = a == 0.0
-        nodes, wts, k_end = self._grid(omega, r_max, a, res, rng, eta_min, dz,
-                                       r_min if contour else np.inf)
+        edges, k_end = self._grid_edges(omega, r_max, a, res, rng, eta_min, dz,
+                                        r_min if contour else np.inf)
+        real_widths, tail_widths = self._integrand_widths(omega, k_end, res, eta_min, dz)
+        coarse = _merge_panels(edges, real_widths)
+        nodes, wts = _gauss_panels(edges)
+        k_s = _gauss_panels(coarse)[0]  # the integrand nodes on the real axis
+        interp_real = _panel_interpolation(coarse, nodes, wts)
         if contour:
-            t, wt = self._tail_grid(r_min, r_max, res, rng, dz)
-            k_up = k_end + 1j * t
-            k = np.concatenate([nodes, k_up, np.conj(k_up)])
-            w = np.concatenate([wts, 0.5j * wt, -0.5j * wt])
+            t_edges = self._tail_edges(r_min, r_max, res, rng, dz)
+            t_coarse = _merge_panels(t_edges, tail_widths)
+            t, wt = _gauss_panels(t_edges)
+            t_s = _gauss_panels(t_coarse)[0]
+            interp_tail = _panel_interpolation(t_coarse, t, wt)
+            k_up_s = k_end + 1j * t_s
+            k = np.concatenate([k_s, k_up_s, np.conj(k_up_s)])
         else:
-            k_up = None
-            k, w = nodes, wts
+            k = k_s
         n_f, n_k = omega.size, k.size
         need_sh = any(c in ("rr", "tt") for c in comps)
         g, gsh = self._flex_flat(np.tile(k, n_f), np.repeat(omega, n_k), zl, zr, sh=need_sh)
@@ -601,9 +638,10 @@ class LayeredHalfspace(GroundModel):
         if subtract:
             asym = self._asymptotes(omega)
             q = omega / self.layers[0].cs  # real, > 0
-        load = 2.0 * special.j1(k.real * a) / (k.real * a) if a > 0 else None
+        # a disc load's spectrum oscillates in k: it goes into the moments, not the integrand
+        load = 2.0 * special.j1(nodes * a) / (nodes * a) if a > 0 else None
 
-        # weighted integrands (frequencies x nodes) of every (component, order),
+        # integrands (frequencies x integrand nodes) of every (component, order),
         # stacked per Bessel order; the closed-form parts are added per row
         rows: dict[int, list[tuple[str, np.ndarray, np.ndarray | float]]] = {}
         for comp in comps:
@@ -614,22 +652,58 @@ class LayeredHalfspace(GroundModel):
                     a0 = cast(np.ndarray, sum(cf * asym[key][0] for key, cf in mix.items()))[:, None]
                     a2 = cast(np.ndarray, sum(cf * asym[key][1] for key, cf in mix.items()))[:, None]
                     if a > 0:
-                        integrand = (integrand - a0) * load
+                        integrand = integrand - a0
                         closed = a0 * _disc_integral(order, r, a)[None, :]
                     else:
                         integrand = integrand - a0 - a2 * _order_shape(order, k, q[:, None])
                         closed = a0 / r[None, :] + a2 * _order_closed(order, r[None, :],
                                                                       q[:, None])
-                elif a > 0:
-                    integrand = integrand * load
-                rows.setdefault(order, []).append((comp, w * integrand, closed))
+                rows.setdefault(order, []).append((comp, integrand, closed))
         results = {comp: np.zeros((n_f, r.size), dtype=complex) for comp in comps}
+        n_real = k_s.size
         for order, items in rows.items():
             stacked = np.concatenate([wi for _, wi, _ in items], axis=0)
-            part = _hankel_product(order, stacked, nodes, k_up, r)
+            part = stacked[:, :n_real] @ _real_axis_moments(order, interp_real, nodes, load, r)
+            if contour:
+                m_up = _tail_moments(order, interp_tail, k_end + 1j * t, r,
+                                     {} if hankel_cache is None else hankel_cache)
+                part += stacked[:, n_real:n_real + t_s.size] @ m_up
+                part += stacked[:, n_real + t_s.size:] @ np.conj(m_up)
             for i, (comp, _, closed) in enumerate(items):
                 results[comp] += part[i * n_f:(i + 1) * n_f] + closed
         return {comp: val / (2.0 * np.pi) for comp, val in results.items()}
+
+    def _integrand_widths(self, omega, k_end, res, eta_min, dz):
+        """Widest integrand panels (:meth:`_hankel_group`) on the real axis and the tail paths.
+
+        Returns two functions of the panel start (k, resp. t on ``k_end +- 1j t``),
+        rad/m.  Real axis: below ``k_lo`` (all branch points lie beyond
+        ``1.25 k_lo``) ``_INTEGRAND_LOW k_lo``; through the poles and branch points
+        ``[k_lo, k_hi]`` ``_INTEGRAND_POLE_PANEL * eta k`` (a pole lies ``eta k / 2``
+        off the axis: the interpolation error is ``rho^-8`` with ``rho`` of the
+        Bernstein ellipse through it); beyond ``k_hi`` ``0.25 k``; everywhere at
+        most ``_INTEGRAND_PHASE / D`` with ``D`` the depth of the layering plus
+        ``|load_depth - receiver_depth|`` (the vertical phases ``exp(-nu D)``).
+        Tails: ``0.25 max(k_end - k_hi, t)`` (the distance to the singularities,
+        all at ``|Re k| <= k_hi``), at most ``_INTEGRAND_PHASE / |dz|``.  All
+        divided by ``res``.
+        """
+        cps, css = self._speeds()
+        k_lo = 0.8 * float(np.min(omega)) / cps.max()
+        k_hi = float(np.max(omega)) / (_SLOWEST * css.min())
+        depth = sum(lay.thickness for lay in self.layers[:-1] if lay.thickness is not None) + dz
+        cap = _INTEGRAND_PHASE / depth if depth > 0 else np.inf
+        tail_cap = _INTEGRAND_PHASE / dz if dz > 0 else np.inf
+        step_pole = _INTEGRAND_POLE_PANEL * eta_min
+
+        def real(k):
+            w = np.where(k < k_lo, _INTEGRAND_LOW * k_lo, np.where(k < k_hi, step_pole * k, 0.25 * k))
+            return np.minimum(w, cap) / res
+
+        def tail(t):
+            return np.minimum(0.25 * np.maximum(k_end - k_hi, t), tail_cap) / res
+
+        return real, tail
 
     def _hankel_direct(self, freq, r, comps, zl, zr, a, res, rng, eta_min):
         """Hankel-transform integration, the direct form: the reference of :meth:`_hankel`.
@@ -1297,35 +1371,86 @@ def _frequency_groups(freq: np.ndarray) -> list[np.ndarray]:
     return groups
 
 
-def _hankel_product(order, weighted, nodes, k_up, r):
-    """Sum over the wavenumber nodes of the weighted integrands times the Bessel matrix.
+def _gauss_panels(edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nodes and weights of 8-point Gauss-Legendre rules on the panels between ``edges``."""
+    width = np.diff(edges)
+    nodes = (edges[:-1, None] + width[:, None] * _GL_X[None, :]).ravel()
+    weights = (width[:, None] * _GL_W[None, :]).ravel()
+    return nodes, weights
 
-    ``weighted`` (n_rows, n_k): the integrand times the quadrature weight at
-    the real-axis ``nodes`` (n_real,), then (point loads) at the upper tail
-    path ``k_up`` (n_t,) and at its complex conjugate, the lower path.  Returns
-    (n_rows, n_r): ``weighted @ B`` with ``B = J_n(k r)`` on the real axis,
-    ``H_n^(1)(k r)`` on the upper path and ``H_n^(2)(conj(k) r) =
-    conj(H_n^(1)(k r))`` on the lower one (real order, real r), computed in
-    blocks of distances.
-    """
-    n_real = nodes.size
-    w_real = weighted[:, :n_real]
-    # a real Bessel matrix: multiply the real and imaginary parts separately
-    w_ri = np.concatenate([w_real.real, w_real.imag], axis=0)
-    n_rows = weighted.shape[0]
-    out = np.empty((n_rows, r.size), dtype=complex)
-    n_t = 0 if k_up is None else k_up.size
-    step = max(1, _BESSEL_BLOCK // max(1, n_real + n_t))
+
+def _merge_panels(edges: np.ndarray, widest) -> np.ndarray:
+    """Edges of panels made of consecutive panels of ``edges``, each as wide as
+    ``widest(start)`` at most (a panel wider than that alone stays as it is):
+    a subset of ``edges`` with the same ends."""
+    limit = widest(edges[:-1])
+    kept = [float(edges[0])]
+    start, allowed = float(edges[0]), float(limit[0])
+    for i in range(1, edges.size - 1):
+        if edges[i + 1] - start > allowed:
+            kept.append(float(edges[i]))
+            start, allowed = float(edges[i]), float(limit[i])
+    kept.append(float(edges[-1]))
+    return np.asarray(kept)
+
+
+def _lagrange_at(x: np.ndarray) -> np.ndarray:
+    """Lagrange basis polynomials of the Gauss-Legendre nodes ``_GL_X`` on [0, 1] at x, (n, 8)."""
+    out = np.ones((x.size, _GAUSS_NODES))
+    for m in range(_GAUSS_NODES):
+        for q in range(_GAUSS_NODES):
+            if q != m:
+                out[:, m] *= (x - _GL_X[q]) / (_GL_X[m] - _GL_X[q])
+    return out
+
+
+def _panel_interpolation(coarse: np.ndarray, nodes: np.ndarray, weights: np.ndarray):
+    """Quadrature weights times the interpolation of the integrand from the nodes of
+    the ``coarse`` panels to the quadrature ``nodes``: a sparse (n_coarse_nodes,
+    n_nodes) matrix P with ``sum_j w_j f(k_j) B_j ~ sum_s f(k_s) (P B)_s``.
+    A coarse panel that is one quadrature panel keeps its nodes (P = diag(w))."""
+    from scipy import sparse
+
+    panel = np.clip(np.searchsorted(coarse, nodes, side="right") - 1, 0, coarse.size - 2)
+    lo, width = coarse[panel], np.diff(coarse)[panel]
+    x = (nodes - lo) / width
+    basis = _lagrange_at(x)
+    # quadrature nodes on a coarse panel's own Gauss nodes: the identity, exactly
+    own = np.abs(x[:, None] - _GL_X[None, :]) < 1e-12
+    basis = np.where(own.any(axis=1, keepdims=True), own.astype(float), basis)
+    rows = panel[:, None] * _GAUSS_NODES + np.arange(_GAUSS_NODES)[None, :]
+    cols = np.broadcast_to(np.arange(nodes.size)[:, None], rows.shape)
+    vals = basis * weights[:, None]
+    keep = vals != 0.0
+    return sparse.csr_matrix((vals[keep], (rows[keep], cols[keep])),
+                             shape=((coarse.size - 1) * _GAUSS_NODES, nodes.size))
+
+
+def _real_axis_moments(order, interp, nodes, load, r):
+    """``interp @ (load J_order(k r))`` at the real-axis quadrature nodes, (n_coarse_nodes, n_r),
+    in blocks of distances (at most ``_BESSEL_BLOCK`` Bessel values at once)."""
+    weights = interp if load is None else interp.multiply(load[None, :]).tocsr()
+    out = np.empty((interp.shape[0], r.size))
+    step = max(1, _BESSEL_BLOCK // max(1, nodes.size))
     for j0 in range(0, r.size, step):
         rj = r[j0:j0 + step]
-        p = w_ri @ _bessel(order, np.outer(nodes, rj))
-        block = p[:n_rows] + 1j * p[n_rows:]
-        if n_t:
-            h = _hankel_fn(1, order, np.outer(k_up, rj))
-            block += weighted[:, n_real:n_real + n_t] @ h
-            block += weighted[:, n_real + n_t:] @ np.conj(h)
-        out[:, j0:j0 + step] = block
+        out[:, j0:j0 + step] = weights @ _bessel(order, np.outer(nodes, rj))
     return out
+
+
+def _tail_moments(order, interp, k_up, r, hankel_cache):
+    """Moments of the upper tail path ``k_up = K0 + 1j t``: ``0.5j interp @ H_order^(1)(k r)``
+    (the weight ``dk = 1j dt`` and the half of ``J_n = (H^(1) + H^(2)) / 2``); the lower
+    path's are their complex conjugates (``H^(2)(conj z) = conj H^(1)(z)``).  The Hankel
+    matrix depends on the path start K0 only (not on the frequencies): frequency groups
+    that share K0 (at low frequencies K0 = _TAIL_KR / r_min) share it through
+    ``hankel_cache`` (a dict, keyed by order and K0)."""
+    key = (order, complex(k_up[0]))
+    h = hankel_cache.get(key)
+    if h is None:
+        h = _hankel_fn(1, order, np.outer(k_up, r))
+        hankel_cache[key] = h
+    return 0.5j * (interp @ h)
 
 
 def _graded(start, end, max_width, rel_width):
