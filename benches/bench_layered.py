@@ -9,13 +9,23 @@ assembles and solves the same matrices one at a time with numpy.
 
 A second part ("per_frequency") times the Hankel transform of the built-in
 soft_regular geometry (159 sleepers 1.016 m apart, receivers 4, 6, 8, 10 m
-from the track: 636 sleeper-receiver distances) on blocks of 8 ground
-frequencies 0.25 Hz apart (as hybrid.ground_mobilities evaluates them), the
-direct reference form (one grid per frequency, Bessel functions per
-(node, distance)) against the fast path (one grid per block, one matrix
-product), with the CPU time per frequency split into its parts.
+from the track: 636 sleeper-receiver distances) on blocks of 64 ground
+frequencies 0.25 Hz apart (as hybrid.coarse_ground_receptances evaluates
+them), the direct reference form (one grid per frequency, the integrand and
+the Bessel functions at every (node, distance); timed on 8 of the 64) against
+the fast path (one grid per group, the integrand on merged panels, Bessel
+moments once per group), with the CPU time per frequency split into its parts
+and the stiffness evaluations per frequency.
 
-Run: python3 benches/bench_layered.py [--per-frequency-only]
+A third part ("ground_stage") times the whole soft_regular ground stage in
+this process: 1122 frequencies x 636 distances in calls of 64 frequencies,
+serial, CPU per frequency.  With --end-to-end, "end_to_end" runs
+``railvib run --preset soft_regular`` (report written to a temporary folder)
+with a fresh ground cache and again with the cache filled: wall and CPU
+seconds (this process and its ground workers), the stage times and the load
+average before each run (the machine may be shared).
+
+Run: python3 benches/bench_layered.py [--per-frequency-only | --end-to-end-only] [--end-to-end]
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ import os
 import platform
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -82,48 +93,116 @@ class _Timer:
             setattr(owner, name, original)
 
 
+def _count_stiffness(counter):
+    """st.flexibility wrapped to add the number of (f, k) points it solves to counter["n"]."""
+    original = st.flexibility
+
+    def counting(k, omega, *args, **kwargs):
+        counter["n"] += np.size(k)
+        return original(k, omega, *args, **kwargs)
+
+    return original, counting
+
+
 def per_frequency(model_name: str = "soft") -> dict:
     model = ground(model_name)
     r = soft_regular_distances()
     eta = model._check_damping()
     out = {}
     for f0 in (2.0, 50.0, 142.0, 249.0):
-        f = f0 + 0.25 * np.arange(8)
+        f = f0 + 0.25 * np.arange(64)
+        subset = np.arange(0, 64, 9)
         entry = {}
-        for label, method in (("direct", model._hankel_direct), ("fast", model._hankel)):
+        for label, method, ff in (("direct", model._hankel_direct, f[subset]), ("fast", model._hankel, f)):
             timer = _Timer()
-            timer.wrap(st, "flexibility", "flexibility")
             timer.wrap(layered, "_bessel", "bessel_real_axis")
             timer.wrap(layered, "_hankel_fn", "hankel_tails")
-            timer.wrap(layered.LayeredHalfspace, "_grid", "grid")
+            timer.wrap(layered.LayeredHalfspace, "_grid_edges", "grid")
+            counter = {"n": 0}
+            original, counting = _count_stiffness(counter)
+            st.flexibility = counting
+            timer.wrap(st, "flexibility", "flexibility")
             try:
                 t0, c0 = time.perf_counter(), time.process_time()
-                res = method(f, r, ("zz",), 0.0, 0.0, 0.0, 1.0, 1.0, eta)["zz"]
+                res = method(ff, r, ("zz",), 0.0, 0.0, 0.0, 1.0, 1.0, eta)["zz"]
                 wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             finally:
                 timer.restore()
-            parts = {k: round(1e3 * v / f.size, 3) for k, v in timer.parts.items()}
-            parts["sums_and_rest"] = round(1e3 * (cpu - sum(timer.parts.values())) / f.size, 3)
-            entry[label] = {"cpu_ms_per_frequency": round(1e3 * cpu / f.size, 3),
-                            "wall_ms_per_frequency": round(1e3 * wall / f.size, 3),
+                st.flexibility = original
+            parts = {k: round(1e3 * v / ff.size, 3) for k, v in timer.parts.items()}
+            parts["sums_and_rest"] = round(1e3 * (cpu - sum(timer.parts.values())) / ff.size, 3)
+            entry[label] = {"cpu_ms_per_frequency": round(1e3 * cpu / ff.size, 3),
+                            "wall_ms_per_frequency": round(1e3 * wall / ff.size, 3),
+                            "stiffness_points_per_frequency": round(counter["n"] / ff.size, 1),
                             "parts_cpu_ms_per_frequency": parts}
-            entry.setdefault("values", {})[label] = res
-        nodes = model._grid(2 * np.pi * f, float(r.max()), 0.0, 1.0, 1.0, eta, 0.0, float(r.min()))[0]
+            entry.setdefault("values", {})[label] = res if label == "direct" else res[subset]
         direct, fast = entry.pop("values").values()
         scale = np.abs(direct).max(axis=1, keepdims=True)
-        entry["real_axis_nodes_per_block"] = int(nodes.size)
         entry["max_difference_over_largest_response"] = float(np.max(np.abs(fast - direct) / scale))
         entry["speed_ratio_cpu"] = round(entry["direct"]["cpu_ms_per_frequency"]
                                          / entry["fast"]["cpu_ms_per_frequency"], 2)
         out[f"{f0:g}-{f[-1]:g} Hz"] = entry
     return {"benchmark": f"Hankel transform per ground frequency, {model_name} ground, "
-                         f"{r.size} distances 4-81 m (soft_regular), blocks of 8 frequencies",
+                         f"{r.size} distances 4-81 m (soft_regular), blocks of 64 frequencies "
+                         "(direct: timed on 8 of them)",
             "blocks": out}
+
+
+def ground_stage() -> dict:
+    """The soft_regular ground stage in this process, serial: 1122 frequencies (1.778-282 Hz,
+    0.25 Hz apart) x 636 distances, in calls of 64 frequencies as the hybrid method makes them."""
+    from railvib import hybrid
+
+    model = ground("soft")
+    r = np.unique(soft_regular_distances())
+    f = 1.7783 + 0.25 * np.arange(1122)
+    chunk = hybrid.DISTANCE_CHUNK
+    t0, c0 = time.perf_counter(), time.process_time()
+    for i in range(0, f.size, chunk):
+        model.surface_receptance(f[i:i + chunk], r)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"frequencies": int(f.size), "distances": int(r.size), "frequencies_per_call": chunk,
+            "cpu_s": round(cpu, 2), "wall_s": round(wall, 2),
+            "cpu_ms_per_frequency": round(1e3 * cpu / f.size, 3), "load_average": os.getloadavg()}
+
+
+def end_to_end() -> dict:
+    """``railvib run --preset soft_regular`` through the CLI code, fresh cache then filled cache."""
+    import contextlib
+    import io
+    import resource
+    import tempfile
+
+    from railvib import cli
+
+    def cpu_s():
+        own = resource.getrusage(resource.RUSAGE_SELF)
+        kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label in ("ground_computed", "ground_cached"):
+            load = os.getloadavg()
+            t0, c0 = time.perf_counter(), cpu_s()
+            with contextlib.redirect_stdout(io.StringIO()):
+                code = cli.main(["run", "--preset", "soft_regular", "--out", f"{tmp}/{label}",
+                                 "--cache", f"{tmp}/cache", "--quiet"])
+            wall, cpu = time.perf_counter() - t0, cpu_s() - c0
+            summary = json.loads((Path(tmp) / label / "summary.json").read_text())
+            out[label] = {"exit_code": code, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+                          "stage_s": {k: round(v, 2) for k, v in summary["stage_seconds"].items()},
+                          "load_average_before": load}
+    out["target_s"] = {"ground_computed": 10.0, "ground_cached": 3.0}
+    return out
 
 
 def main() -> None:
     if "--per-frequency-only" in sys.argv:
         print(json.dumps(per_frequency(), indent=2))
+        return
+    if "--end-to-end-only" in sys.argv:
+        print(json.dumps({"ground_stage": ground_stage(), "end_to_end": end_to_end()}, indent=2))
         return
     model = ground("two_layer")
     f = np.geomspace(1.0, 250.0, 97)
@@ -192,6 +271,8 @@ def main() -> None:
             "max_relative_difference": agree,
         },
         "per_frequency": per_frequency(),
+        "ground_stage": ground_stage(),
+        **({"end_to_end": end_to_end()} if "--end-to-end" in sys.argv else {}),
         "machine": {"python": platform.python_version(), "numpy": np.__version__,
                     "cpus": os.cpu_count()},
     }, indent=2))

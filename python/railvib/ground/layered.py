@@ -41,6 +41,14 @@ correction) is subtracted and integrated in closed form, so the point-load
 singularity at r -> 0 is exact and the truncation error is small; a loaded
 disc of radius ``a`` (uniform pressure, the load spectrum ``2 J_1(k a)/(k a)``)
 gives finite values at r = 0.
+
+Many distances and frequencies at once (the sleeper-receiver pairs of a
+pass-by): frequencies within a ratio of 1.5 share one grid, and the integrand,
+smooth on the scale of the damping-broadened poles (``eta k``), is evaluated on
+merged panels only and interpolated inside each (product integration); the
+Bessel moments of the interpolants over all distances are built once per group
+(:meth:`LayeredHalfspace._hankel_group`).  ``_hankel_direct`` is the plain
+per-frequency form the tests compare with.
 """
 
 from __future__ import annotations
