@@ -1488,27 +1488,40 @@ _HANKEL_ASYMPTOTIC_MIN = 35.0
 _HANKEL_TERMS = 14
 
 
+#: (smallest |z|, terms) of Hankel's expansion: the first omitted term is < 1e-14 of the
+#: sum for order <= 2 in each range (14 terms from |z| = 35: < 5e-13)
+_HANKEL_TERM_RANGES = ((_HANKEL_ASYMPTOTIC_MIN, _HANKEL_TERMS), (100.0, 8), (400.0, 6))
+
+
 def _hankel_fn(kind: int, order: int, z: np.ndarray) -> np.ndarray:
     """H_order^(kind)(z): scipy (AMOS) for small |z|, Hankel's expansion (DLMF 10.17.3-4,
-    14 terms, relative error < 5e-13 for |z| > 35 and order <= 2) for large |z|, which
-    is most of the tail paths and several times faster."""
+    relative error < 5e-13 for |z| > 35 and order <= 2; fewer terms at larger |z|, see
+    _HANKEL_TERM_RANGES, summed by Horner's rule) for large |z|, which is most of the
+    tail paths and many times faster."""
     out = np.empty(z.shape, dtype=complex)
-    big = np.abs(z) > _HANKEL_ASYMPTOTIC_MIN
+    mag = np.abs(z)
+    small = ~(mag > _HANKEL_ASYMPTOTIC_MIN)
     fn = special.hankel1 if kind == 1 else special.hankel2
-    if np.any(~big):
-        out[~big] = fn(order, z[~big])
-    if np.any(big):
-        zb = z[big]
-        sign = 1.0 if kind == 1 else -1.0
-        mu = 4.0 * order * order
-        term = np.ones_like(zb)
-        total = np.ones_like(zb)
-        step = sign * 1j / (8.0 * zb)
-        for m in range(1, _HANKEL_TERMS):
-            term = term * step * (mu - (2 * m - 1) ** 2) / m
-            total = total + term
-        phase = zb - 0.5 * order * np.pi - 0.25 * np.pi
-        out[big] = np.sqrt(2.0 / (np.pi * zb)) * np.exp(sign * 1j * phase) * total
+    if np.any(small):
+        out[small] = fn(order, z[small])
+    sign = 1.0 if kind == 1 else -1.0
+    mu = 4.0 * order * order
+    # coefficients of the series in 1/z: c_m = prod_j (+-1j) (mu - (2j - 1)^2) / (8 j)
+    coef = [1.0 + 0j]
+    for m in range(1, _HANKEL_TERMS):
+        coef.append(coef[-1] * sign * 1j * (mu - (2 * m - 1) ** 2) / (8.0 * m))
+    bounds = [lo for lo, _ in _HANKEL_TERM_RANGES[1:]] + [np.inf]
+    for (lo, n_terms), hi in zip(_HANKEL_TERM_RANGES, bounds):
+        sel = (mag > lo) & (mag <= hi)
+        if not np.any(sel):
+            continue
+        zb = z[sel]
+        inv = 1.0 / zb
+        total = np.full(zb.shape, coef[n_terms - 1])
+        for m in range(n_terms - 2, -1, -1):
+            total = total * inv + coef[m]
+        phase = zb - (0.5 * order + 0.25) * np.pi
+        out[sel] = np.sqrt(2.0 / np.pi * inv) * np.exp(sign * 1j * phase) * total
     return out
 
 
