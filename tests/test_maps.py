@@ -69,7 +69,7 @@ def test_interpolating_kernel_equals_the_materialised_mobilities(blocks):
 
 def test_layered_ground_kernel_and_distance_grid():
     # The layered ground through the distance path: at the distinct distances
-    # it reproduces ground_mobilities to rounding; on the distance grid its
+    # it reproduces ground_mobilities to the quadrature error; on the distance grid its
     # pair receptances are within 0.05 dB (and 0.5 degree) of the direct ones.
     from railvib.presets import ground
 
@@ -82,7 +82,11 @@ def test_layered_ground_kernel_and_distance_grid():
                                      "zz", {}, None, None).reshape(f.size, 3, xs.size)
     _, exact = hybrid.coarse_ground_receptances(soft, f, xs, pts, frequency_step=0, distance_step=0)
     assert exact.exact_index is not None
-    np.testing.assert_array_equal(exact.block(slice(0, 3), slice(0, f.size)), direct)
+    # 64 frequencies per ground call there, 8 here: other shared wavenumber grids, so
+    # equal within the quadrature error (< 1e-5 of the largest response; 3.6e-6 measured)
+    exact_block = exact.block(slice(0, 3), slice(0, f.size))
+    scale = np.abs(direct).max(axis=(1, 2), keepdims=True)
+    assert np.max(np.abs(exact_block - direct) / scale) < 1e-5
     _, gridded = hybrid.coarse_ground_receptances(soft, f, xs, pts, frequency_step=0, distance_step=None)
     if gridded.exact_index is not None:  # few distances: force the grid
         _, gridded = hybrid.coarse_ground_receptances(soft, f, xs, pts, frequency_step=0,

@@ -1155,7 +1155,8 @@ def coarse_ground_receptances(ground, f, sleeper_x, receivers, component: str = 
     the receptance depends on the distance r only: it is computed at the
     distinct distances when there are few (fewer than ``DISTANCE_GRID_SAVING``
     times the grid's points; ``distance_step=0`` always: the numbers of
-    :func:`ground_mobilities`), and otherwise on a distance grid per
+    :func:`ground_mobilities` within the quadrature error, 64 frequencies per
+    call instead of 8), and otherwise on a distance grid per
     chunk of ``DISTANCE_CHUNK`` frequencies, step ``min(step,
     DISTANCE_RELATIVE_STEP r)`` with ``step = distance_step`` or (None)
     the slowest wavelength at the chunk's highest frequency over
