@@ -167,13 +167,12 @@ def ground_stage() -> dict:
 
 
 def end_to_end() -> dict:
-    """``railvib run --preset soft_regular`` through the CLI code, fresh cache then filled cache."""
-    import contextlib
-    import io
+    """``railvib run --preset soft_regular --cache DIR`` as the command runs it (report written
+    to a temporary folder), with a fresh ground cache and again with the cache filled."""
     import resource
     import tempfile
 
-    from railvib import cli
+    from railvib import hybrid, run, scenario
 
     def cpu_s():
         own = resource.getrusage(resource.RUSAGE_SELF)
@@ -185,13 +184,11 @@ def end_to_end() -> dict:
         for label in ("ground_computed", "ground_cached"):
             load = os.getloadavg()
             t0, c0 = time.perf_counter(), cpu_s()
-            with contextlib.redirect_stdout(io.StringIO()):
-                code = cli.main(["run", "--preset", "soft_regular", "--out", f"{tmp}/{label}",
-                                 "--cache", f"{tmp}/cache", "--quiet"])
+            r = run.run_scenario(scenario.builtin_scenario("soft_regular"), Path(tmp) / label,
+                                 progress=False, cache=hybrid.GroundCache(Path(tmp) / "cache"))
             wall, cpu = time.perf_counter() - t0, cpu_s() - c0
-            summary = json.loads((Path(tmp) / label / "summary.json").read_text())
-            out[label] = {"exit_code": code, "wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
-                          "stage_s": {k: round(v, 2) for k, v in summary["stage_seconds"].items()},
+            out[label] = {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
+                          "stage_s": {k: round(v, 2) for k, v in r.stage_seconds.items()},
                           "load_average_before": load}
     out["target_s"] = {"ground_computed": 10.0, "ground_cached": 3.0}
     return out
