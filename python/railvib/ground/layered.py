@@ -1419,6 +1419,9 @@ def _panel_interpolation(coarse: np.ndarray, nodes: np.ndarray, weights: np.ndar
     A coarse panel that is one quadrature panel keeps its nodes (P = diag(w))."""
     from scipy import sparse
 
+    n_coarse = (coarse.size - 1) * _GAUSS_NODES
+    if n_coarse == nodes.size:  # no panels merged: the quadrature itself
+        return sparse.diags(weights, format="csr")
     panel = np.clip(np.searchsorted(coarse, nodes, side="right") - 1, 0, coarse.size - 2)
     lo, width = coarse[panel], np.diff(coarse)[panel]
     x = (nodes - lo) / width
@@ -1426,18 +1429,19 @@ def _panel_interpolation(coarse: np.ndarray, nodes: np.ndarray, weights: np.ndar
     # quadrature nodes on a coarse panel's own Gauss nodes: the identity, exactly
     own = np.abs(x[:, None] - _GL_X[None, :]) < 1e-12
     basis = np.where(own.any(axis=1, keepdims=True), own.astype(float), basis)
+    # column j (quadrature node j) holds the 8 nodes of its coarse panel: CSC directly
     rows = panel[:, None] * _GAUSS_NODES + np.arange(_GAUSS_NODES)[None, :]
-    cols = np.broadcast_to(np.arange(nodes.size)[:, None], rows.shape)
-    vals = basis * weights[:, None]
-    keep = vals != 0.0
-    return sparse.csr_matrix((vals[keep], (rows[keep], cols[keep])),
-                             shape=((coarse.size - 1) * _GAUSS_NODES, nodes.size))
+    indptr = np.arange(nodes.size + 1) * _GAUSS_NODES
+    return sparse.csc_matrix(((basis * weights[:, None]).ravel(), rows.ravel(), indptr),
+                             shape=(n_coarse, nodes.size))
 
 
 def _real_axis_moments(order, interp, nodes, load, r):
     """``interp @ (load J_order(k r))`` at the real-axis quadrature nodes, (n_coarse_nodes, n_r),
     in blocks of distances (at most ``_BESSEL_BLOCK`` Bessel values at once)."""
-    weights = interp if load is None else interp.multiply(load[None, :]).tocsr()
+    from scipy import sparse
+
+    weights = interp if load is None else interp @ sparse.diags(load)
     out = np.empty((interp.shape[0], r.size))
     step = max(1, _BESSEL_BLOCK // max(1, nodes.size))
     for j0 in range(0, r.size, step):
