@@ -219,7 +219,7 @@ def test_bem25d_mesh_is_checked():
     assert errs[1].startswith("ground.element_length = 1: must be <= 0.4488 m: 6 nodes per shortest shear "
                               "wavelength (1.346 m, thesis eq. 4.1) at 89.13 Hz, the top of the 80 Hz band")
     msg = one_error(BASE.replace('preset = "soft"', 'preset = "soft"\nwidth = 30.0'))
-    assert msg == "ground.width = 30: only for ground.model = 'bem25d' (here 'layered')"
+    assert msg == "ground.width = 30: only for ground.model = 'bem25d' or 'febe25d' (here 'layered')"
 
 
 def test_iso_multiplying_factor_by_name_or_number():

@@ -164,6 +164,8 @@ def _derived(built) -> tuple[list[str], list[str]]:
         element, width, cs = sc._bem_mesh_size(s.ground, s.receivers, sc._bem_top_frequency(a))
         lines.append(f"    2.5D BE mesh: element length {element:.4g} m, width {width:.4g} m "
                      f"({math.ceil(width / element)} elements on the surface), shortest shear speed {cs:g} m/s")
+    elif s.ground.model == "febe25d":
+        lines += ["    " + text for text in ground.describe()]
     else:
         lines.append("    axisymmetric layered half-space, loaded disc radius = "
                      + (f"{a.disc_radius:g} m" if a.disc_radius else "(point load)"))
@@ -173,7 +175,7 @@ def _derived(built) -> tuple[list[str], list[str]]:
         xs = np.arange(n_spacings + 1) * track.sleeper_spacing
         far = max(float(np.max(np.hypot(x - xs, y))) for x, y in built.receiver_xy)
         grid = hybrid.ground_frequency_grid(np.linspace(bands.lower[0], bands.upper[-1], max(n_f, 2)),
-                                            far, slowest)
+                                            far, slowest, s.ground.frequency_step)
         lines.append("    ground frequency grid = " + (
             "every analysis frequency" if grid is None
             else f"{grid.size} frequencies, step {grid[1] - grid[0]:.4g} Hz (interpolated between them)"))
@@ -212,7 +214,10 @@ def resolved_sections(scenario, built=None) -> list[tuple[str, list[str]]]:
     if built.joint is not None:
         track += _object_lines(built.joint, 2)
     rough = [_line(1, "seed", s.roughness.seed)] + _roughness_lines(built.roughness)
-    ground = [_line(1, "model", s.ground.model)] + _ground_lines(sc._layered_ground(s.ground))
+    ground = [_line(1, "model", s.ground.model)]
+    if s.ground.model == "febe25d":
+        ground += [_line(1, "tunnel", s.ground.preset), "  the soil around the tunnel (boundary elements):"]
+    ground += _ground_lines(sc._layered_ground(s.ground))
     texts = [str(w.message) for w in caught] + found
     return [
         ("[train]", train),

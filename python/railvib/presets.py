@@ -129,12 +129,11 @@ def pip_tunnel(ground: str = "full_space", n_around: int = 48, n_through: int = 
     :class:`railvib.ground.febe25d.Model` loaded at the invert.
     """
     from railvib import _validate as v
-    from railvib.ground import Layer
     from railvib.ground import febe25d as fb
 
     ground = v.one_of("ground", ground, ("full_space", "half_space"))
     lining = fb.SolidMaterial(young=50e9, poisson=0.3, density=2500.0, loss_factor=0.03)
-    soil = Layer(None, cp=944.0, cs=309.0, rho=2000.0, loss_factor=0.1)
+    soil = pip_tunnel_soil()
     return fb.lined_tunnel(2.75, 0.25, lining, soil, n_around=n_around, n_through=n_through,
                            depth=None if ground == "full_space" else depth,
                            surface_element_length=surface_element_length, surface_width=surface_width)
@@ -155,7 +154,6 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
     ``full_space=True``).
     """
     from railvib import _validate as v
-    from railvib.ground import Layer
     from railvib.ground import febe25d as fb
 
     t = v.positive("wall_thickness", wall_thickness)
@@ -163,10 +161,26 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
         v._fail("wall_thickness", t, "must be < the external radius 1.953 m")
     lining = fb.SolidMaterial(young=1.2e11, poisson=0.3, density=v.positive("wall_density", wall_density),
                               loss_factor=0.02)
-    soil = Layer(None, cp=1571.0, cs=220.0, rho=1980.0, loss_factor=2 * 0.039)
+    soil = convurt_tunnel_soil()
     return fb.lined_tunnel(1.953 - t, t, lining, soil, n_around=n_around, n_through=1,
                            depth=None if full_space else depth, surface_element_length=surface_element_length,
                            surface_width=surface_width)
 
 
-__all__ += ["pip_tunnel", "convurt_tunnel"]
+def pip_tunnel_soil():
+    """The soil of the Pipe-in-Pipe reference tunnel: cp 944 m/s, cs 309 m/s, 2000 kg/m^3,
+    loss factor 0.1 (a :class:`railvib.ground.Layer`, the half-space)."""
+    from railvib.ground import Layer
+
+    return Layer(None, cp=944.0, cs=309.0, rho=2000.0, loss_factor=0.1)
+
+
+def convurt_tunnel_soil():
+    """The soil of the CONVURT tunnel: the deep London-clay layer of thesis table A.3, cp
+    1571 m/s, cs 220 m/s, 1980 kg/m^3, loss factor 2 x 0.039 (a :class:`railvib.ground.Layer`)."""
+    from railvib.ground import Layer
+
+    return Layer(None, cp=1571.0, cs=220.0, rho=1980.0, loss_factor=2 * 0.039)
+
+
+__all__ += ["pip_tunnel", "convurt_tunnel", "pip_tunnel_soil", "convurt_tunnel_soil"]

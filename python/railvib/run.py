@@ -298,6 +298,7 @@ def coupling_options(scenario, built, passby) -> dict:
             "train_length": built.train.length, "speed": built.speed, "duration": duration,
             "ground_options": {"load_radius": a.disc_radius} if a.disc_radius else None,
             "force_copies_before": a.force_copies_before, "force_copies_after": a.force_copies_after,
+            "ground_frequency_step": scenario.ground.frequency_step,
             # every receiver of a scenario keeps its velocity history (the report and the
             # history criteria use them; a scenario lists its receivers one by one)
             "velocity_receivers": np.arange(len(built.receiver_xy))}

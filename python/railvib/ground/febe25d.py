@@ -690,6 +690,7 @@ class Model(GroundModel):
     origin: tuple = (0.0, 0.0)
     surface_depth: float | None = 0.0
     edge: str = "rayleigh"
+    description: str = ""
 
     def __post_init__(self) -> None:
         from railvib.ground import bem25d
@@ -742,6 +743,39 @@ class Model(GroundModel):
             object.__setattr__(self, "surface_depth", v.finite("surface_depth", self.surface_depth))
 
     # ------------------------------------------------------------ properties
+
+    def describe(self) -> list[str]:
+        """The model in words, one line each (what ``railvib check`` prints): the structure, the
+        finite elements and their materials, the boundary elements, the load point."""
+        sec, ms = self.section, self.mesh
+        n8 = sum(len(e.nodes) == 8 for e in sec.elements)
+        lines = [self.description] if self.description else []
+        lines.append(f"FE section: {sec.nodes.shape[0]} nodes, {len(sec.elements)} elements ({n8} 8-node "
+                     f"quadrilaterals, {len(sec.elements) - n8} 6-node triangles)"
+                     + (f", {len(sec.beams)} beams" if sec.beams else "")
+                     + (f", {len(sec.springs)} springs" if sec.springs else ""))
+        for i, m in enumerate(sec.materials):
+            cs = math.sqrt(m.young / (2 * (1 + m.poisson)) / m.density)
+            lines.append(f"  material[{i}]: E = {m.young:.4g} Pa, nu = {m.poisson:.4g}, rho = {m.density:.4g} "
+                         f"kg/m^3, loss factor {m.loss_factor:.3g} (cs = {cs:.4g} m/s), "
+                         f"{sum(e.material == i for e in sec.elements)} elements")
+        le = ms.element_lengths
+        lines.append(f"BE mesh: {ms.elements.shape[0]} elements ({le.min():.3g} .. {le.max():.3g} m), "
+                     f"{len(ms.domains)} sub-domain(s), {len(self.interface or ())} nodes shared with the FE "
+                     f"section (the FE-BE interface)"
+                     + (f", truncated ends with {self.edge!r} edge elements" if ms.truncated_ends else ""))
+        for i, m in enumerate(self.materials):
+            lines.append(f"  soil[{i}]: cp = {m.cp:g} m/s, cs = {m.cs:g} m/s, rho = {m.rho:g} kg/m^3, "
+                         f"loss factor {m.loss_factor:g}")
+        y, z = self.section.nodes[self.load_node]
+        if self.full_space:
+            where = f"y = {y - self.origin[0] + 0.0:.4g} m, z = {z - self.origin[1] + 0.0:.4g} m from the axis (full space)"
+        else:
+            where = (f"y = {y - self.origin[0] + 0.0:.4g} m, {z - float(self.surface_depth or 0.0):.4g} m below "
+                     "the surface")
+        lines.append(f"load point: FE node {self.load_node} ({where}), a vertical point force at x = 0: "
+                     "the sleeper forces load it at each sleeper's x")
+        return lines
 
     @property
     def evaluates_in_parallel(self) -> bool:
@@ -936,6 +970,12 @@ def wavenumber_panels(f: float, slowest_speed: float, x_max: float = 0.0, d_min:
 # --------------------------------------------------------------------------
 
 
+#: Fewest quadratic elements around a circular FE-BE interface: three-node elements
+#: through points of a circle meet at a kink of 1 - cos = 6e-7 with 24 of them (7e-6 with
+#: 16), and the BE solver takes a boundary as smooth up to 1e-6.
+MIN_ELEMENTS_AROUND = 24
+
+
 def _ring_section(radii, n_around: int, material_of_layer, z_axis: float):
     """Quad8 mesh of an annulus: corner rings at radii[0::2], mid rings at
     radii[1::2]; 2 n_around node angles theta = pi i / n_around from the
@@ -1001,8 +1041,8 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     soil : railvib.ground.Layer
         The ground outside the lining (BE).
     n_around : int
-        Quadratic elements around the circumference (>= 8; the BE mesh of the
-        lining's outer surface uses the same nodes).
+        Quadratic elements around the circumference (>= MIN_ELEMENTS_AROUND = 24;
+        the BE mesh of the lining's outer surface uses the same nodes).
     n_through : int
         Elements through the lining thickness.
     depth : float or None
@@ -1023,8 +1063,10 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     a = v.positive("inner_radius", inner_radius)
     h = v.positive("thickness", thickness)
     n_around = v.positive_int("n_around", n_around)
-    if n_around < 8:
-        v._fail("n_around", n_around, "must be >= 8 (the BE boundary must be smooth at its nodes)")
+    if n_around < MIN_ELEMENTS_AROUND:
+        v._fail("n_around", n_around, f"must be >= {MIN_ELEMENTS_AROUND}: the BE boundary must be smooth at "
+                "its nodes, and quadratic elements on a circle meet at a kink that fewer elements make "
+                "larger than the BE solver accepts")
     n_through = v.positive_int("n_through", n_through)
     if not isinstance(soil, Layer):
         v._fail("soil", soil, "must be a railvib.ground.Layer")
@@ -1047,10 +1089,13 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     be_nodes = nodes[outer]
     el, fl = _circle_be(be_nodes, (0.0, z_axis))
     soil_layer = Layer(None, soil.cp, soil.cs, soil.rho, soil.loss_factor)
+    text = (f"lined tunnel: inner radius {a:.4g} m, lining {h:.4g} m thick ({n_through} element(s) through, "
+            f"{n_around} around), " + ("in a full space" if depth is None else
+                                       f"axis {z_axis:.4g} m below the surface"))
     if depth is None:
         mesh = bem25d.Mesh(be_nodes, el, ((np.arange(el.shape[0]), fl),))
         return Model(section, mesh, (soil_layer,), load_node=idx[(0, 0)], origin=(0.0, 0.0),
-                     surface_depth=None, edge="none")
+                     surface_depth=None, edge="none", description=text)
     le = (2 * np.pi * b / n_around) if surface_element_length is None else v.positive(
         "surface_element_length", surface_element_length)
     sn, se = bem25d.flat_surface_mesh(le, v.positive("surface_width", surface_width))
@@ -1060,4 +1105,4 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     dom = (np.arange(all_el.shape[0]), np.concatenate([fl, np.zeros(se.shape[0], bool)]))
     mesh = bem25d.Mesh(all_nodes, all_el, (dom,), ((0, off), (0, off + sn.shape[0] - 1)))
     return Model(section, mesh, (soil_layer,), load_node=idx[(0, 0)], origin=(0.0, 0.0), surface_depth=0.0,
-                 edge=edge)
+                 edge=edge, description=text + f", surface meshed over {surface_width:g} m with {le:.3g} m elements")

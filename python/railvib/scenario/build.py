@@ -12,7 +12,8 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, cast
 
-from railvib.scenario.schema import (BEM_WIDTH_MARGIN, TRACK_PRESETS, TRAIN_PRESETS, GroundSpec,
+from railvib.scenario.schema import (BEM_WIDTH_MARGIN, TRACK_PRESETS, TRAIN_PRESETS, TUNNEL_PRESETS,
+                                     GroundSpec,
                                      JointSpec, LayerSpec, RoughnessSpec, Scenario, TrackSpec,
                                      TrainSpec)
 
@@ -90,6 +91,8 @@ def _layered_ground(spec: GroundSpec):
     """The layered half-space of a ground spec (preset or layers)."""
     from railvib import ground as gr
 
+    if spec.model == "febe25d":  # a tunnel: its own soil, the half-space outside the lining
+        return gr.LayeredHalfspace((_tunnel_soil(spec),))
     if spec.preset is not None:
         options = {}
         if spec.upper_layer_thickness is not None:
@@ -124,7 +127,67 @@ def _bem_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, flo
     return element, width, cs
 
 
+def _tunnel_preset(spec: GroundSpec):
+    """The railvib.presets function of a tunnel preset (ground.model = 'febe25d')."""
+    from railvib import presets
+
+    assert spec.preset in TUNNEL_PRESETS  # the loader checks
+    return getattr(presets, TUNNEL_PRESETS[spec.preset])
+
+
+def _tunnel_soil(spec: GroundSpec):
+    """The soil (a railvib.ground.Layer) of a tunnel preset."""
+    from railvib import presets
+
+    return getattr(presets, TUNNEL_PRESETS[spec.preset] + "_soil")()
+
+
+def _tunnel_depth(spec: GroundSpec) -> float:
+    """Depth of the tunnel axis, m: as given or the preset's default."""
+    import inspect
+
+    if spec.depth is not None:
+        return spec.depth
+    return float(inspect.signature(_tunnel_preset(spec)).parameters["depth"].default)
+
+
+def _tunnel_mesh_size(spec: GroundSpec, receivers, fmax: float) -> tuple[float, float, float]:
+    """(element length, width) of the BE surface mesh over a tunnel, m: as given, or the mesh
+    rule at ``fmax`` and the farthest receiver plus BEM_WIDTH_MARGIN on each side (at least
+    twice the depth of the axis); and the soil's shear speed, m/s."""
+    from railvib.ground import bem25d
+
+    cs = _tunnel_soil(spec).cs
+    element = spec.element_length if spec.element_length is not None else bem25d.max_element_length(cs, fmax)
+    width = spec.width
+    if width is None:
+        width = max(2.0 * (max(abs(r.y) for r in receivers) + BEM_WIDTH_MARGIN), 2.0 * _tunnel_depth(spec))
+    return element, width, cs
+
+
+def _build_tunnel(spec: GroundSpec, element_length: float, width: float):
+    """The FE-BE tunnel (railvib.ground.febe25d.Model) of a ground spec with model 'febe25d'."""
+    options: dict[str, Any] = {"surface_element_length": element_length, "surface_width": width}
+    if spec.preset == "pip_tunnel":
+        options["ground"] = spec.ground or "half_space"
+    for name in ("depth", "n_around", "wall_thickness", "wall_density"):
+        if getattr(spec, name) is not None:
+            options[name] = getattr(spec, name)
+    return _tunnel_preset(spec)(**options)
+
+
+def _build_tunnel_alone(spec: GroundSpec):
+    """The loader's check of a tunnel spec: the tunnel built with a coarse surface mesh (the
+    mesh of the run follows from the receivers and analysis.fmax)."""
+    depth = _tunnel_depth(spec)
+    return _build_tunnel(spec, spec.element_length or depth / 4.0, spec.width or 4.0 * depth)
+
+
 def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
+    if spec.model == "febe25d":
+        assert fmax is not None  # the mesh rule of the surface is set at fmax
+        element, width, _ = _tunnel_mesh_size(spec, receivers, fmax)
+        return _build_tunnel(spec, element, width)
     lh = _layered_ground(spec)
     if spec.model != "bem25d":
         return lh

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from railvib.scenario.build import (_bem_mesh_size, _bem_top_frequency, _build_roughness,
-                                    _build_track, _build_train, _layered_ground)
+                                    _build_track, _build_train, _layered_ground, _tunnel_mesh_size)
 from railvib.scenario.schema import AXISYMMETRIC_MODELS, GroundSpec, Scenario
 from railvib.scenario.values import _NOVALUE, _Collector
 
@@ -485,3 +485,41 @@ def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> N
                 f"the top of the {analysis.fmax:g} Hz band (analysis.fmax); refine it or lower analysis.fmax")
     else:
         bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
+
+
+def _check_tunnel_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> None:
+    """The meshes of an FE-BE tunnel (ground.model = 'febe25d') against the receivers and the
+    mesh rule at the top of the analysis range: the surface (ground.element_length, ground.width)
+    and the lining's outer surface, the FE-BE interface (ground.n_around)."""
+    import inspect
+
+    from railvib.ground import bem25d
+    from railvib.scenario.build import _tunnel_preset
+
+    f_top = _bem_top_frequency(analysis)
+    element, width, cs = _tunnel_mesh_size(spec, receivers, f_top)
+    farthest = max(abs(r.y) for r in receivers)
+    if width / 2.0 <= farthest:
+        err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
+                f"receiver: > {2 * farthest:g} m (farthest receiver at y = {farthest:g} m), a few "
+                "metres more for the edge elements")
+    limit = bem25d.max_element_length(cs, f_top, bem25d.MIN_NODES_PER_WAVELENGTH)
+    rule = (f"{bem25d.MIN_NODES_PER_WAVELENGTH:g} nodes per shear wavelength of the soil ({cs / f_top:.4g} m, "
+            f"thesis eq. 4.1) at {f_top:.4g} Hz, the top of the {analysis.fmax:g} Hz band (analysis.fmax)")
+    if element > limit * (1 + 1e-9):
+        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {rule}; refine it or lower "
+                "analysis.fmax")
+        return
+    n_around = spec.n_around if spec.n_around is not None else int(
+        inspect.signature(_tunnel_preset(spec)).parameters["n_around"].default)
+    outer_radius = {"pip_tunnel": 3.0, "convurt_tunnel": 1.953}[str(spec.preset)]
+    arc = 2.0 * math.pi * outer_radius / n_around
+    if arc > limit * (1 + 1e-9):
+        need = math.ceil(2.0 * math.pi * outer_radius / limit)
+        err.add("ground.n_around", n_around, f"must be >= {need}: the lining's outer surface (radius "
+                f"{outer_radius:g} m) is the FE-BE interface, its elements {arc:.3g} m long must be <= "
+                f"{limit:.4g} m: {rule}")
+        return
+    bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
+    bem25d.warn_if_coarse(arc, cs, f_top, name=f"the lining's element length (ground.n_around = {n_around})",
+                          stacklevel=4)

@@ -14,15 +14,16 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from railvib.scenario.build import _build_joint, _build_layer, _build_roughness, _build_track
-from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs
+from railvib.scenario.build import (_build_joint, _build_layer, _build_roughness, _build_track,
+                                   _build_tunnel_alone)
+from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs, _check_tunnel_mesh
 from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, CAR_FIELDS, GROUND_FIELDS,
                                      GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS,
                                      PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
                                      RECEIVER_SET_FIELDS, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
                                      SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
                                      TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS,
-                                     TRAIN_PRESETS, TRAIN_TABLES, _ISO2631_FACTOR_NAMES, AnalysisSpec,
+                                     TRAIN_PRESETS, TRAIN_TABLES, TUNNEL_PRESETS, _ISO2631_FACTOR_NAMES, AnalysisSpec,
                                      CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
                                      PadSpec, RailSpec, ReceiverSpec, RoughnessSpec, Scenario,
                                      SleeperSpec, SupportSpec, TrackSpec, TrainSpec,
@@ -213,6 +214,21 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
     layers_raw = vals.pop("layers", None)
     ok = _ok(vals)
     preset = vals["preset"]
+    if preset in TUNNEL_PRESETS and vals["model"] != "febe25d":
+        err.add("ground.preset", preset, "is a tunnel: it needs ground.model = 'febe25d'")
+        return None
+    for key in ("element_length", "width"):
+        if vals[key] is not None and vals["model"] not in ("bem25d", "febe25d"):
+            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' or 'febe25d' (here "
+                    f"{vals['model']!r})")
+            ok = False
+    tunnel = vals["model"] == "febe25d"
+    ok = _tunnel_keys(vals, layers_raw, err) and ok
+    if tunnel:
+        if not ok:
+            return None
+        return _accepted("ground", GroundSpec(**{k: vals[k] for k in GROUND_FIELDS}), _build_tunnel_alone,
+                         err)
     if preset is not None:
         names = _ground_preset_names()
         if preset not in names:
@@ -228,11 +244,6 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         err.add("ground.upper_layer_thickness", vals["upper_layer_thickness"],
                 "only for ground.preset = 'london_clay'")
         ok = False
-    for key in ("element_length", "width"):
-        if vals[key] is not None and vals["model"] != "bem25d":
-            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' (here "
-                    f"{vals['model']!r})")
-            ok = False
     if (preset is None) == (layers_raw is None):
         if err.suggested & {"ground.preset", "ground.layers"}:
             pass  # a misspelt preset / layers key: reported already
@@ -276,7 +287,58 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         return None
     return GroundSpec(model=vals["model"], preset=preset,
                       upper_layer_thickness=vals["upper_layer_thickness"], layers=layers,
-                      element_length=vals["element_length"], width=vals["width"])
+                      element_length=vals["element_length"], width=vals["width"],
+                      frequency_step=vals["frequency_step"])
+
+
+#: The keys of a tunnel (ground.model = 'febe25d'), and those of one tunnel preset only.
+_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density")
+_TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "convurt_tunnel"}
+
+
+def _tunnel_keys(vals: dict, layers_raw, err: _Collector) -> bool:
+    """The relations of the tunnel keys (ground.model = 'febe25d'); False if one is wrong."""
+    ok = True
+    model, preset = vals["model"], vals["preset"]
+    if model != "febe25d":
+        for key in _TUNNEL_KEYS:
+            if vals[key] is not None:
+                err.add(f"ground.{key}", vals[key], f"only for ground.model = 'febe25d' (a tunnel; here "
+                        f"{model!r})")
+                ok = False
+        return ok
+    if preset is None:
+        if not err.suggested & {"ground.preset"}:
+            err.add("ground.preset", _NOVALUE, "missing: ground.model = 'febe25d' needs a tunnel preset, "
+                    "one of " + ", ".join(map(repr, TUNNEL_PRESETS)))
+        return False
+    if preset not in TUNNEL_PRESETS:
+        err.add("ground.preset", preset, "must be a tunnel preset with ground.model = 'febe25d': one of "
+                + ", ".join(map(repr, TUNNEL_PRESETS)) + _suggest(preset, tuple(TUNNEL_PRESETS)))
+        return False
+    for key in ("upper_layer_thickness",):
+        if vals[key] is not None:
+            err.add(f"ground.{key}", vals[key], f"not for a tunnel (ground.model = 'febe25d'): the tunnel "
+                    f"preset {preset!r} has its own ground")
+            ok = False
+    if layers_raw is not None:
+        err.add("ground.layers", _NOVALUE, f"not for a tunnel (ground.model = 'febe25d'): the tunnel preset "
+                f"{preset!r} has its own ground")
+        ok = False
+    for key, only in _TUNNEL_PRESET_KEYS.items():
+        if vals[key] is not None and preset != only:
+            err.add(f"ground.{key}", vals[key], f"only for ground.preset = {only!r} (here {preset!r})")
+            ok = False
+    if vals["ground"] == "full_space":
+        err.add("ground.ground", "full_space", "a scenario's receivers are on the ground surface, which a "
+                "full space does not have: use 'half_space' (the Python API, e.g. "
+                "railvib.presets.pip_tunnel('full_space'), takes receivers at any depth)")
+        ok = False
+    if vals["wall_thickness"] is not None and not vals["wall_thickness"] < 1.953:
+        err.add("ground.wall_thickness", vals["wall_thickness"], "must be < 1.953 m, the external radius of "
+                "the CONVURT tunnel")
+        ok = False
+    return ok
 
 
 def _receivers(raw, track_length, err: _Collector) -> tuple[ReceiverSpec, ...] | None:
@@ -401,6 +463,8 @@ def _validate(data: dict, default_name: str) -> Scenario:
     outputs = _outputs(data.get("outputs"), err)
     if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
         _check_bem_mesh(ground, receivers, analysis, err)
+    if ground is not None and receivers is not None and analysis is not None and ground.model == "febe25d":
+        _check_tunnel_mesh(ground, receivers, analysis, err)
     if ground is not None and receivers is not None and analysis is not None:
         if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None \
                 and not err.suggested & {"analysis", "analysis.disc_radius"}:

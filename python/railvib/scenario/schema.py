@@ -42,7 +42,13 @@ TRACK_PRESETS: Mapping[str, str] = {"convurt": "convurt_track"}
 ROUGHNESS_PRESETS: tuple[str, ...] = ("none", "iso3095", "ore_low", "ore_high")
 #: Ground models: the axisymmetric layered half-space, and the 2.5D boundary
 #: elements (railvib.ground.bem25d) on the same layers.
-GROUND_MODELS: tuple[str, ...] = ("layered", "bem25d")
+GROUND_MODELS: tuple[str, ...] = ("layered", "bem25d", "febe25d")
+#: Tunnel presets of the FE-BE ground model "febe25d": scenario name -> function
+#: name in railvib.presets (each a lined tunnel in the ground of its own preset).
+TUNNEL_PRESETS: Mapping[str, str] = {"pip_tunnel": "pip_tunnel", "convurt_tunnel": "convurt_tunnel"}
+#: Where a tunnel of a scenario lies: under a free surface, or in a full space
+#: (refused in scenarios: their receivers are on the surface).
+TUNNEL_GROUNDS: tuple[str, ...] = ("half_space", "full_space")
 #: Surface beyond the farthest receiver on each side of a default 2.5D BE mesh, m
 #: (with edge elements a few metres suffice, railvib.ground.bem25d.halfspace).
 BEM_WIDTH_MARGIN = 5.0
@@ -424,16 +430,43 @@ class GroundSpec:
 
     model: str = choice(GROUND_MODELS, default="layered", doc="'layered': the axisymmetric layered "
                         "half-space; 'bem25d': the same layers meshed by 2.5D boundary elements "
-                        "(much slower: a check of the layered model)")
-    preset: str | None = key("str", doc="a ground preset (railvib.ground.preset_names())")
+                        "(much slower: a check of the layered model); 'febe25d': a tunnel, 2.5D "
+                        "finite elements of its lining coupled to 2.5D boundary elements of the "
+                        "ground (railvib.ground.febe25d); the sleeper forces load the tunnel invert "
+                        "as point forces at each sleeper's x")
+    preset: str | None = key("str", doc="a ground preset (railvib.ground.preset_names()); with "
+                             "model = 'febe25d' a tunnel preset ('pip_tunnel', 'convurt_tunnel')")
     upper_layer_thickness: float | None = positive("m", doc="only for the 'london_clay' preset")
-    element_length: float | None = positive("m", doc="2.5D BE element length (model = 'bem25d')",
+    element_length: float | None = positive("m", doc="2.5D BE element length of the surface (model = "
+                                            "'bem25d' or 'febe25d')",
                                             default_text="the mesh rule at the top edge of the "
                                             "analysis.fmax band")
-    width: float | None = positive("m", doc="2.5D BE meshed surface width (model = 'bem25d')",
-                                   default_text="2 (farthest receiver + BEM_WIDTH_MARGIN)")
+    width: float | None = positive("m", doc="2.5D BE meshed surface width (model = 'bem25d' or "
+                                   "'febe25d')", default_text="2 (farthest receiver + BEM_WIDTH_MARGIN), "
+                                   "for a tunnel at least 2 depth")
     layers: tuple[LayerSpec, ...] | None = table(LayerSpec, "the layers from the top, the last the "
                                                  "half-space (or give preset)", many=True)
+    # --- the FE-BE tunnel (model = "febe25d"): a tunnel preset and its parameters ---
+    ground: str | None = choice(TUNNEL_GROUNDS, doc="model = 'febe25d': the tunnel under a free "
+                                "surface; 'full_space' is refused in scenarios (their receivers are on "
+                                "the surface)", default_text="'half_space'")
+    depth: float | None = positive("m", doc="model = 'febe25d': depth of the tunnel axis below the "
+                                   "surface", default_text="the tunnel preset's (pip_tunnel 20 m, "
+                                   "convurt_tunnel 28 m)")
+    n_around: int | None = key("int", low=24, doc="model = 'febe25d': quadratic elements around the "
+                               "lining (its outer surface is the FE-BE interface)",
+                               default_text="the tunnel preset's (pip_tunnel 48, convurt_tunnel 32)")
+    wall_thickness: float | None = positive("m", doc="preset = 'convurt_tunnel': the lining's "
+                                            "(equivalent) wall thickness, inwards from the external "
+                                            "radius 1.953 m", default_text="0.022 m (cast iron)")
+    wall_density: float | None = positive("kg/m^3", doc="preset = 'convurt_tunnel': the density "
+                                          "of the (equivalent) wall", default_text="7200 kg/m^3")
+    frequency_step: float | None = nonneg("Hz", doc="step of the frequency grid on which the ground "
+                                          "is evaluated and interpolated to the force spectra "
+                                          "(railvib.hybrid.ground_frequency_grid; 0: every frequency); "
+                                          "a coarse step makes an FE-BE tunnel affordable",
+                                          default_text="automatic (the phase rule of "
+                                          "railvib.hybrid.ground_frequency_grid)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -531,7 +564,11 @@ class Scenario:
         GroundSpec, "the ground: the layers of a preset or of layers, and the model that gives "
         "its mobilities, 'layered' (the axisymmetric layered half-space) or 'bem25d' (2.5D boundary "
         "elements: the flat surface and one line per layer interface; much slower, a check of the "
-        "layered model)", required=True)
+        "layered model); or a tunnel, model = 'febe25d' with a tunnel preset and its parameters (2.5D "
+        "finite elements of the lining coupled to 2.5D boundary elements of the soil; the sleeper "
+        "forces load the tunnel invert as point forces at each sleeper's x: how the track sits on the "
+        "invert is not modelled; receivers on the surface, y from the point above the tunnel axis)",
+        required=True)
     receivers: tuple[ReceiverSpec, ...] = section(
         ReceiverSpec, "surface receivers: receivers = {distances = [...], x = ...} or a list of "
         "points [[receivers]]; on an axisymmetric ground a receiver on the centre line (y = 0) "

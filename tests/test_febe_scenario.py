@@ -1,0 +1,172 @@
+"""An FE-BE tunnel as the ground of a scenario: [ground] model = "febe25d".
+
+The scenario's sleeper forces load the tunnel invert (the model's load point) as point
+forces at each sleeper's x; the receivers are on the surface, y from the point above the
+tunnel axis.  The ground evaluation costs about a minute per frequency on a loaded 2-core
+machine (the BE assembly), so the end-to-end run is marked slow and keeps to three
+frequencies.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from railvib import presets, scenario as sc
+from railvib.ground import febe25d as fb
+
+TUNNEL = """
+name = "tunnel"
+[train]
+preset = "test_3car"
+speed = 13.9
+[roughness]
+preset = "ore_low"
+seed = 3
+[ground]
+model = "febe25d"
+preset = "pip_tunnel"
+depth = 10.0
+n_around = 24
+element_length = 3.0
+width = 30.0
+frequency_step = 6.0
+[receivers]
+distances = [0.0, 10.0]
+x = 40.0
+[analysis]
+fmin = 4.0
+fmax = 12.5
+dt = 2e-4
+track_length = 80.0
+criteria = ["iso2631_1989"]
+"""
+
+
+def errors_of(text: str) -> list[str]:
+    with pytest.raises(sc.ScenarioError) as info:
+        sc.load_scenario(text)
+    return info.value.errors
+
+
+def one_error(text: str) -> str:
+    errs = errors_of(text)
+    assert len(errs) == 1, errs
+    return errs[0]
+
+
+def edit(old: str, new: str, text: str = TUNNEL) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+def test_tunnel_scenario_builds_the_preset_tunnel():
+    s = sc.load_scenario(TUNNEL)
+    g = sc.build(s, train=False).ground
+    assert isinstance(g, fb.Model) and not g.full_space
+    ref = presets.pip_tunnel("half_space", n_around=24, depth=10.0, surface_element_length=3.0,
+                             surface_width=30.0)
+    np.testing.assert_array_equal(g.section.nodes, ref.section.nodes)
+    np.testing.assert_array_equal(g.mesh.nodes, ref.mesh.nodes)
+    # the load point is the invert, 10 + 2.75 m below the surface, under the track (y = 0)
+    assert np.allclose(g.section.nodes[g.load_node], [0.0, 12.75])
+    # the soil of the checks (speed regime, mesh rule) is the tunnel's own
+    assert sc._layered_ground(s.ground).layers[0].cs == 309.0
+    s2 = sc.load_scenario(TUNNEL.replace('preset = "pip_tunnel"', 'preset = "convurt_tunnel"')
+                          .replace("depth = 10.0\n", "").replace("width = 30.0\n", "")
+                          .replace("element_length = 3.0", "element_length = 2.0")
+                          + "\n")
+    g2 = sc.build(s2, train=False).ground
+    r = np.hypot(g2.section.nodes[:, 0], g2.section.nodes[:, 1] - 28.0)
+    assert np.isclose(r.max(), 1.953) and np.isclose(r.min(), 1.953 - 0.022)
+    # default width: twice the axis depth (beyond the receivers' 2 x (10 + 5) m)
+    assert g2.mesh.nodes[:, 0].max() == pytest.approx(28.0)
+
+
+def test_tunnel_scenario_round_trips_through_toml():
+    s = sc.load_scenario(TUNNEL)
+    assert sc.load_scenario(s.to_toml()) == s
+
+
+def test_bad_tunnel_keys_name_the_key_value_and_range():
+    assert one_error(edit("n_around = 24", "n_around = 16")) == "ground.n_around = 16: must be >= 24"
+    assert one_error(edit("depth = 10.0", "depth = 2.0")).startswith(
+        "ground.depth = 2.0: must exceed the outer radius 3 m")
+    assert one_error(edit('preset = "pip_tunnel"', 'preset = "soft"')).startswith(
+        "ground.preset = 'soft': must be a tunnel preset with ground.model = 'febe25d': one of "
+        "'pip_tunnel', 'convurt_tunnel'")
+    msg = one_error(edit('model = "febe25d"\n', ""))
+    assert msg == "ground.preset = 'pip_tunnel': is a tunnel: it needs ground.model = 'febe25d'", msg
+    msg = one_error(edit("depth = 10.0", 'ground = "full_space"'))
+    assert msg.startswith("ground.ground = 'full_space': a scenario's receivers are on the ground surface")
+    msg = one_error(edit("depth = 10.0", "wall_thickness = 0.1"))
+    assert msg == "ground.wall_thickness = 0.1: only for ground.preset = 'convurt_tunnel' (here 'pip_tunnel')"
+    errs = errors_of(TUNNEL.replace('model = "febe25d"\npreset = "pip_tunnel"', 'preset = "soft"')
+                     .replace("element_length = 3.0\nwidth = 30.0\n", ""))
+    assert errs == ["ground.depth = 10: only for ground.model = 'febe25d' (a tunnel; here 'layered')",
+                    "ground.n_around = 24: only for ground.model = 'febe25d' (a tunnel; here 'layered')"]
+    msg = one_error(edit("depth = 10.0", "layers = [{cp = 300.0, cs = 150.0, rho = 1800.0, loss_factor = 0.1}]"))
+    assert msg.startswith("ground.layers: not for a tunnel")
+    cv = TUNNEL.replace('preset = "pip_tunnel"', 'preset = "convurt_tunnel"').replace("depth = 10.0", "")
+    assert one_error(edit("n_around = 24", "wall_thickness = 2.5", cv)).startswith(
+        "ground.wall_thickness = 2.5: must be < 1.953 m")
+
+
+def test_tunnel_mesh_rule_at_fmax():
+    # the surface elements and the lining's elements (the FE-BE interface) against
+    # 6 nodes per shear wavelength of the soil (309 m/s) at the top of the band
+    msg = one_error(edit("fmax = 12.5", "fmax = 40.0"))
+    assert msg.startswith("ground.element_length = 3: must be <= 2.306 m: 6 nodes per shear wavelength of "
+                          "the soil (6.918 m, thesis eq. 4.1) at 44.67 Hz"), msg
+    fine = edit("element_length = 3.0", "element_length = 0.3", edit("fmax = 12.5", "fmax = 200.0"))
+    fine = edit("dt = 2e-4", "dt = 1e-4", fine)
+    msg = one_error(fine)
+    assert msg.startswith("ground.n_around = 24: must be >= 41: the lining's outer surface (radius 3 m) is "
+                          "the FE-BE interface"), msg
+    with pytest.warns(UserWarning, match=r"ground.element_length = 3 m gives 11.6 nodes"):
+        sc.load_scenario(edit("fmax = 12.5", "fmax = 16.0"))
+
+
+def test_check_prints_the_resolved_tunnel():
+    from railvib.inspect_inputs import resolved_inputs
+
+    text = "\n".join(resolved_inputs(sc.load_scenario(TUNNEL)))
+    assert "ground model = 'febe25d'" in text
+    assert ("lined tunnel: inner radius 2.75 m, lining 0.25 m thick (1 element(s) through, 24 around), axis "
+            "10 m below the surface, surface meshed over 30 m with 3 m elements") in text
+    assert "FE section: 120 nodes, 24 elements (24 8-node quadrilaterals, 0 6-node triangles)" in text
+    assert "soil[0]: cp = 944 m/s, cs = 309 m/s, rho = 2000 kg/m^3, loss factor 0.1" in text
+    assert "load point: FE node 0 (y = 0 m, 12.75 m below the surface)" in text
+    assert "ground frequency grid = 3 frequencies, step 6 Hz" in text
+    assert "tunnel = 'pip_tunnel'" in text
+
+
+def test_scenario_frequency_step_reaches_the_coupling():
+    from railvib.run import coupling_options
+
+    s = sc.load_scenario(TUNNEL)
+    assert s.ground.frequency_step == 6.0
+
+    class _Built:
+        train = type("T", (), {"length": 48.0})()
+        speed = 13.9
+        receiver_xy = ((40.0, 0.0), (40.0, 10.0))
+
+    assert coupling_options(s, _Built(), None)["ground_frequency_step"] == 6.0
+
+
+@pytest.mark.slow
+def test_tunnel_scenario_runs_end_to_end(tmp_path):
+    """``railvib run`` of the tunnel: the report folder is written, the levels are finite
+    and the receiver above the tunnel hears more than the one 10 m aside (measured: about 3
+    minutes on a loaded 2-core machine, the ground's 3 frequencies x 160 wavenumbers)."""
+    from railvib import run
+
+    out = tmp_path / "out"
+    result = run.run_scenario(sc.load_scenario(TUNNEL), out, progress=False, workers=1)
+    r = result.response
+    assert np.all(np.isfinite(r.band_levels))
+    assert r.overall_levels[0] > r.overall_levels[1]
+    for name in ("report.html", "summary.json", "receivers.csv", "tunnel_section.png", "tunnel_deformed.png"):
+        assert (out / name).exists(), name
+    assert any("interpolated" in c for c in result.caveats)
