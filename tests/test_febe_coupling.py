@@ -141,7 +141,7 @@ def test_reciprocity_between_the_invert_and_the_surface():
 
 
 def test_interface_edges_must_match_fe_element_edges():
-    model = _soil_ring(1.0, 0.5, 12, 1)
+    model = _soil_ring(1.0, 0.5, 24, 1)
     mesh = model.mesh
     # renumber the BE circle so that one element skips a node: its nodes are FE nodes but no FE edge
     el = mesh.elements.copy()

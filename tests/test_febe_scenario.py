@@ -170,3 +170,49 @@ def test_tunnel_scenario_runs_end_to_end(tmp_path):
     for name in ("report.html", "summary.json", "receivers.csv", "tunnel_section.png", "tunnel_deformed.png"):
         assert (out / name).exists(), name
     assert any("interpolated" in c for c in result.caveats)
+
+
+def test_deformed_shape_is_the_response_of_the_solver_at_its_nodes():
+    """The report's deformed section reads the same solution as the receptance: at the invert
+    (an FE node) and at the surface point above the axis (a BE node), for k and -k (the
+    along-track component changes sign with k, the in-plane ones do not)."""
+    m = sc.build(sc.load_scenario(TUNNEL), train=False).ground
+    u_fe, u_be = m.deformed_shape(12.5, 0.3)
+    ref = m.response_fk(12.5, [0.3, -0.3], y=[0.0, 0.0], z=[12.75, 0.0], component="zz")[0]
+    np.testing.assert_allclose([u_fe[m.load_node, 2], u_be[np.argmin(np.hypot(*m.mesh.nodes.T)), 2]],
+                               ref[0], rtol=1e-10)
+    xz = m.response_fk(12.5, [-0.3], y=[0.0], z=[0.0], component="xz")[0, 0, 0]
+    u_fe_neg, u_be_neg = m.deformed_shape(12.5, -0.3)
+    surface = np.argmin(np.hypot(*m.mesh.nodes.T))
+    np.testing.assert_allclose(u_be_neg[surface, 0], xz, rtol=1e-10)
+    np.testing.assert_allclose(u_be_neg[surface, 0], -u_be[surface, 0], rtol=1e-10)
+    np.testing.assert_allclose(u_fe_neg[:, 1:], u_fe[:, 1:], rtol=1e-10)
+
+
+def test_report_draws_the_tunnel_section_and_its_deformed_shape(tmp_path):
+    from types import SimpleNamespace
+
+    from railvib import plots
+    from railvib.report import figures
+
+    s = sc.load_scenario(TUNNEL.replace("frequency_step = 6.0", "frequency_step = 6.0\nsection_frequency = 8.0"))
+    run = SimpleNamespace(scenario=s, built=sc.build(s, train=False))
+    made = figures.tunnel_figures(run)
+    assert [name for name, _, _ in made] == ["tunnel_section.png", "tunnel_deformed.png"]
+    assert "at 8 Hz and track wavenumber 0 rad/m" in made[1][2]
+    for name, fig, _ in made:
+        ax = fig.axes[0]
+        assert ax.get_ylim()[0] > ax.get_ylim()[1]            # z downwards
+        assert ax.get_xlabel() == "y across the track (m)" and ax.get_ylabel() == "z downwards (m)"
+        plots.save_figure(fig, tmp_path / name)
+        assert (tmp_path / name).stat().st_size > 20_000
+    # the section: one filled patch per element, the receivers drawn where they are
+    sec = made[0][1].axes[0]
+    assert len(sec.patches) == 24
+    rec = [ln for ln in sec.get_lines() if ln.get_label() == "receivers"][0]
+    np.testing.assert_allclose(rec.get_xdata(), [0.0, 10.0])
+    # a layered ground has no tunnel figures
+    layered = sc.load_scenario(TUNNEL.replace('model = "febe25d"\npreset = "pip_tunnel"\ndepth = 10.0\n'
+                                              'n_around = 24\nelement_length = 3.0\nwidth = 30.0\n',
+                                              'preset = "soft"\n').replace("[0.0, 10.0]", "[4.0, 10.0]"))
+    assert figures.tunnel_figures(SimpleNamespace(scenario=layered, built=sc.build(layered, train=False))) == []

@@ -863,6 +863,24 @@ class Model(GroundModel):
             np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
         return [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)], info
 
+    def deformed_shape(self, f: float, k: float = 0.0):
+        """Displacements (m/N) of every FE node and every BE node at one (f, k) pair for the unit
+        vertical load at the load node: ``(u_fe, u_be)`` complex arrays (n_fe_nodes, 3) and
+        (n_be_nodes, 3), components (x, y, z), z downward (the amplitude U(k) of the field
+        ``exp(-1j k x)``, per unit force spectrum: m^2/N)."""
+        freq = v.frequencies("f", [f])
+        kk = abs(v.finite("k", k))
+        fe = [("fe", i, 0.0, 0.0) for i in range(self.section.nodes.shape[0])]
+        be = []
+        for n in range(self.mesh.nodes.shape[0]):
+            e, j = np.argwhere(self.mesh.elements == n)[0]
+            be.append(("be", int(e), float((-1.0, 0.0, 1.0)[j]), 0.0))
+        raw, _ = self._solve(freq, [np.array([kk])], fe + be, [("fe", self.load_node, _AXES["z"])])
+        u = raw[0][0, :, :, 0]                                       # (n_outputs, 3)
+        if k < 0:
+            u = u * _PARITY[:, None].T * _PARITY[_AXES["z"]]
+        return u[:len(fe)], u[len(fe):]
+
     def response_fk(self, f, k, x_unused=None, y=0.0, component: str = "zz", z=None):
         """Raw U(f, k) (m^2/N) at receivers (y, z) per unit load at the load node; shape (n_f, n_k, n_points)."""
         comp = v.one_of("component", component, CARTESIAN_COMPONENTS)

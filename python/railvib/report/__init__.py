@@ -19,7 +19,10 @@ Files written to DIR:
   ``level_vs_distance.png``, ``receiver_velocity.png`` (histories with the
   running r.m.s.), ``sleeper_forces.png`` and ``sleeper_force_bands.png``
   (time and bands, basis stated), ``ground_mobility.png`` (magnitude),
-  ``ground_section.png`` (the layers);
+  ``ground_section.png`` (the layers); for an FE-BE ground (a tunnel) instead
+  ``tunnel_section.png`` (the mesh by material, the BE boundary, load point and
+  receivers) and ``tunnel_deformed.png`` (the deformed section at ``[ground]
+  section_frequency`` and ``section_wavenumber``);
 - ``receiver_levels.csv``: third-octave r.m.s. velocity levels per receiver
   (dB re the scenario's reference) and acceleration levels (dB re 1e-6
   m/s^2), over the averaging time T and, if normalised, over the passage

@@ -213,6 +213,34 @@ def ground_section_figure(run):
     return fig
 
 
+#: Frequency of the deformed tunnel section when the scenario names none, Hz (or analysis.fmax if lower).
+TUNNEL_SECTION_FREQUENCY = 40.0
+
+
+def tunnel_figures(run) -> list:
+    """The section and the deformed section of an FE-BE ground (``(file, figure, caption)``;
+    none for other grounds), at ``[ground] section_frequency`` / ``section_wavenumber``."""
+    from railvib.ground import febe25d, febe_plots
+
+    model = run.built.ground
+    if not isinstance(model, febe25d.Model):
+        return []
+    g, a = run.scenario.ground, run.scenario.analysis
+    f = g.section_frequency if g.section_frequency is not None else min(TUNNEL_SECTION_FREQUENCY, a.fmax)
+    k = g.section_wavenumber if g.section_wavenumber is not None else 0.0
+    ys = [y for _, y in run.built.receiver_xy]
+    return [
+        ("tunnel_section.png", febe_plots.section_figure(model, ys),
+         "The ground's cross-section: the finite elements filled by material, the boundary elements (the "
+         "FE-BE interface and the free surface) in red, the load point (where the sleeper forces act, at "
+         "each sleeper's x) and the receivers; z downwards."),
+        ("tunnel_deformed.png", febe_plots.deformed_figure(model, f, k),
+         f"The deformed cross-section at {f:g} Hz and track wavenumber {k:g} rad/m for a unit vertical force "
+         "at the load point: in-plane displacements at the phase of the largest deformation, magnified "
+         "(each panel its own factor)."),
+    ]
+
+
 def write_figures(run, folder: Path, levels, basis: str, passage: bool) -> list[tuple[str, str]]:
     """Write the report's PNG figures into ``folder``; return ``(file name, caption)``."""
     r = run.response
@@ -239,7 +267,8 @@ def write_figures(run, folder: Path, levels, basis: str, passage: bool) -> list[
          "Magnitude of the vertical transfer mobility (velocity at the receiver per unit force at the "
          "sleeper) from the sleeper nearest each receiver."),
     ]
-    section = ground_section_figure(run)
+    made += tunnel_figures(run)
+    section = None if made[-1][0].startswith("tunnel_") else ground_section_figure(run)
     if section is not None:
         made.append(("ground_section.png", section,
                      "The ground's layers: wave speeds against depth (the half-space drawn to twice the "

@@ -292,7 +292,8 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
 
 
 #: The keys of a tunnel (ground.model = 'febe25d'), and those of one tunnel preset only.
-_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density")
+_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density", "section_frequency",
+                "section_wavenumber")
 _TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "convurt_tunnel"}
 
 

@@ -461,6 +461,12 @@ class GroundSpec:
                                             "radius 1.953 m", default_text="0.022 m (cast iron)")
     wall_density: float | None = positive("kg/m^3", doc="preset = 'convurt_tunnel': the density "
                                           "of the (equivalent) wall", default_text="7200 kg/m^3")
+    section_frequency: float | None = positive("Hz", doc="model = 'febe25d': the frequency of the "
+                                               "report's deformed section", default_text="40 Hz, or "
+                                               "analysis.fmax if lower")
+    section_wavenumber: float | None = key(unit="rad/m", doc="model = 'febe25d': the track wavenumber "
+                                           "of the report's deformed section (0: the section moves "
+                                           "alike all along the track)", default_text="0")
     frequency_step: float | None = nonneg("Hz", doc="step of the frequency grid on which the ground "
                                           "is evaluated and interpolated to the force spectra "
                                           "(railvib.hybrid.ground_frequency_grid; 0: every frequency); "
