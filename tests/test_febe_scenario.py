@@ -78,7 +78,12 @@ def test_tunnel_scenario_builds_the_preset_tunnel():
                           + "\n")
     g2 = sc.build(s2, train=False).ground
     r = np.hypot(g2.section.nodes[:, 0], g2.section.nodes[:, 1] - 28.0)
-    assert np.isclose(r.max(), 1.953) and np.isclose(r.min(), 1.953 - 0.022)
+    ring = g2.section.nodes[np.isclose(r, 1.953 - 0.022)]
+    assert np.isclose(r.max(), 1.953) and ring.shape[0] == 48          # 2 x n_around = 24
+    # the concrete invert: its flat top, the load point at its centre, 0.566 m above the lowest
+    # inner point (the lining node nearest the 0.5 m asked, 45 degrees round)
+    assert np.allclose(g2.section.nodes[g2.load_node], [0.0, 28.0 + 1.931 * np.cos(np.pi / 4)])
+    assert g2.section.materials[1].young == 3.5e10 and "invert slab 0.566 m high" in g2.description
     # default width: twice the axis depth (beyond the receivers' 2 x (10 + 5) m)
     assert g2.mesh.nodes[:, 0].max() == pytest.approx(28.0)
 
@@ -158,7 +163,7 @@ def test_scenario_frequency_step_reaches_the_coupling():
 @pytest.mark.slow
 def test_tunnel_scenario_runs_end_to_end(tmp_path):
     """``railvib run`` of the tunnel: the report folder is written, the levels are finite
-    and the receiver above the tunnel hears more than the one 10 m aside (measured: about 3
+    and the receiver above the tunnel hears more than the one 10 m aside (measured: about 7
     minutes on a loaded 2-core machine, the ground's 3 frequencies x 160 wavenumbers)."""
     from railvib import run
 

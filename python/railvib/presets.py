@@ -139,9 +139,14 @@ def pip_tunnel(ground: str = "full_space", n_around: int = 48, n_through: int = 
                            surface_element_length=surface_element_length, surface_width=surface_width)
 
 
+#: The concrete of the CONVURT tunnel's invert (thesis table A.2: E 3.5e10 Pa, nu 0.28, 2000 kg/m^3;
+#: the loss factor, not in the thesis, assumed 0.02).
+CONVURT_INVERT_CONCRETE = (3.5e10, 0.28, 2000.0, 0.02)
+
+
 def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_density: float = 7200.0,
                    n_around: int = 32, surface_element_length: float = 0.5, surface_width: float = 60.0,
-                   full_space: bool = False):
+                   full_space: bool = False, invert_height: float = 0.5):
     """The CONVURT tunnel of the thesis (app. A): a cast-iron lining of external radius
     1.953 m, 0.022 m thick (table A.2: E 1.2e11 Pa, nu 0.3, 7200 kg/m^3), its axis
     ``depth`` m (about 28 m) deep in the deep London-clay layer of table A.3 (cp 1571,
@@ -149,9 +154,13 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
 
     ``wall_thickness`` and ``wall_density`` give the equivalent wall of thesis 4.2.3 (the
     thickness grows inwards from the external radius).  The lining's loss factor is not
-    in the thesis: 0.02 is used.  Not modelled yet: the concrete invert and the upper soil
-    layer (the tunnel is in a homogeneous half-space, or a full space with
-    ``full_space=True``).
+    in the thesis: 0.02 is used.  The concrete invert (table A.2: E 3.5e10 Pa, nu 0.28,
+    2000 kg/m^3, loss factor assumed 0.02) fills the bottom of the lining up to a flat top
+    ``invert_height`` m above the lowest point of the inner surface (0.5 m by default: the
+    thesis shows the invert only on a drawing, fig. A.2, without its dimensions; the height
+    used is the nearest lining node's, in the model's description; 0: no invert); the load
+    point is then the centre of the invert's top.  Not modelled: the upper soil layer (the
+    tunnel is in a homogeneous half-space, or a full space with ``full_space=True``).
     """
     from railvib import _validate as v
     from railvib.ground import febe25d as fb
@@ -162,9 +171,12 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
     lining = fb.SolidMaterial(young=1.2e11, poisson=0.3, density=v.positive("wall_density", wall_density),
                               loss_factor=0.02)
     soil = convurt_tunnel_soil()
+    invert_height = v.non_negative("invert_height", invert_height)
+    e, nu, rho, eta = CONVURT_INVERT_CONCRETE
+    invert = (invert_height, fb.SolidMaterial(e, nu, rho, eta)) if invert_height > 0 else None
     return fb.lined_tunnel(1.953 - t, t, lining, soil, n_around=n_around, n_through=1,
                            depth=None if full_space else depth, surface_element_length=surface_element_length,
-                           surface_width=surface_width)
+                           surface_width=surface_width, invert=invert)
 
 
 def pip_tunnel_soil():

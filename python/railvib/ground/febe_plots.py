@@ -100,7 +100,7 @@ def section_figure(model, receivers_y=(), receivers_z=None, title: str | None = 
     h0, l0 = axes[0].get_legend_handles_labels()
     fig.legend(h0 + handles, l0 + [h.get_label() for h in handles], loc="lower center", ncols=2,
                fontsize="small", bbox_to_anchor=(0.5, -0.02))
-    fig.get_layout_engine().set(rect=(0, 0.14, 1, 0.86))
+    fig.get_layout_engine().set(rect=(0, 0.15, 1, 0.82))
     if title:
         fig.suptitle(title)
     return fig

@@ -170,7 +170,7 @@ def _build_tunnel(spec: GroundSpec, element_length: float, width: float):
     options: dict[str, Any] = {"surface_element_length": element_length, "surface_width": width}
     if spec.preset == "pip_tunnel":
         options["ground"] = spec.ground or "half_space"
-    for name in ("depth", "n_around", "wall_thickness", "wall_density"):
+    for name in ("depth", "n_around", "wall_thickness", "wall_density", "invert_height"):
         if getattr(spec, name) is not None:
             options[name] = getattr(spec, name)
     return _tunnel_preset(spec)(**options)

@@ -292,9 +292,10 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
 
 
 #: The keys of a tunnel (ground.model = 'febe25d'), and those of one tunnel preset only.
-_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density", "section_frequency",
+_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density", "invert_height", "section_frequency",
                 "section_wavenumber")
-_TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "convurt_tunnel"}
+_TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "convurt_tunnel",
+                       "invert_height": "convurt_tunnel"}
 
 
 def _tunnel_keys(vals: dict, layers_raw, err: _Collector) -> bool:

@@ -461,6 +461,11 @@ class GroundSpec:
                                             "radius 1.953 m", default_text="0.022 m (cast iron)")
     wall_density: float | None = positive("kg/m^3", doc="preset = 'convurt_tunnel': the density "
                                           "of the (equivalent) wall", default_text="7200 kg/m^3")
+    invert_height: float | None = nonneg("m", doc="preset = 'convurt_tunnel': height of the concrete "
+                                         "invert's flat top above the lowest point of the lining's "
+                                         "inner surface (the nearest lining node's is used; 0: no "
+                                         "invert); the load point is the centre of its top",
+                                         default_text="0.5 m (assumed: the thesis gives no dimension)")
     section_frequency: float | None = positive("Hz", doc="model = 'febe25d': the frequency of the "
                                                "report's deformed section", default_text="40 Hz, or "
                                                "analysis.fmax if lower")
