@@ -18,10 +18,7 @@ MATERIAL_COLOURS = ("#9ecae1", "#fdae6b", "#a1d99b", "#bcbddc", "#fdd0a2", "#c7e
 
 def element_outline(nodes: tuple) -> list[int]:
     """The nodes of a quadratic element in order round its boundary (corner, mid-side, ...)."""
-    if len(nodes) == 8:
-        order = (0, 4, 1, 5, 2, 6, 3, 7)
-    else:
-        order = (0, 3, 1, 4, 2, 5)
+    order: tuple[int, ...] = (0, 4, 1, 5, 2, 6, 3, 7) if len(nodes) == 8 else (0, 3, 1, 4, 2, 5)
     return [nodes[i] for i in order] + [nodes[0]]
 
 

@@ -131,7 +131,7 @@ def _tunnel_preset(spec: GroundSpec):
     """The railvib.presets function of a tunnel preset (ground.model = 'febe25d')."""
     from railvib import presets
 
-    assert spec.preset in TUNNEL_PRESETS  # the loader checks
+    assert spec.preset is not None and spec.preset in TUNNEL_PRESETS  # the loader checks
     return getattr(presets, TUNNEL_PRESETS[spec.preset])
 
 
@@ -139,6 +139,7 @@ def _tunnel_soil(spec: GroundSpec):
     """The soil (a railvib.ground.Layer) of a tunnel preset."""
     from railvib import presets
 
+    assert spec.preset is not None  # the loader checks
     return getattr(presets, TUNNEL_PRESETS[spec.preset] + "_soil")()
 
 
