@@ -221,3 +221,69 @@ def test_report_draws_the_tunnel_section_and_its_deformed_shape(tmp_path):
                                               'n_around = 24\nelement_length = 3.0\nwidth = 30.0\n',
                                               'preset = "soft"\n').replace("[0.0, 10.0]", "[4.0, 10.0]"))
     assert figures.tunnel_figures(SimpleNamespace(scenario=layered, built=sc.build(layered, train=False))) == []
+
+
+MESH_GROUND = """[ground]
+model = "febe25d"
+mesh = "section.msh"
+frequency_step = 6.0
+[[ground.regions]]
+name = "lining"
+young = 50e9
+poisson = 0.3
+density = 2500.0
+loss_factor = 0.03
+[[ground.regions]]
+name = "soil"
+cp = 944.0
+cs = 309.0
+rho = 2000.0
+loss_factor = 0.1
+"""
+
+
+def _mesh_scenario(tmp_path, ground=MESH_GROUND):
+    pytest.importorskip("meshio")
+    from test_febe_mesh import arrays, reference, write_msh
+
+    ref = reference()
+    pts, fe, be = arrays(ref)
+    write_msh(tmp_path / "section.msh", pts, fe, be, load=ref.load_node)
+    head, tail = TUNNEL.split("[ground]")
+    text = head + ground + "[receivers]" + tail.split("[receivers]")[1]
+    path = tmp_path / "tunnel.toml"
+    path.write_text(text)
+    return ref, path
+
+
+def test_a_scenario_takes_a_mesh_file_relative_to_itself(tmp_path, monkeypatch):
+    ref, path = _mesh_scenario(tmp_path)
+    monkeypatch.chdir("/")
+    s = sc.load_scenario(path)
+    assert s.ground.mesh == str(tmp_path / "section.msh")
+    g = sc.build(s, train=False).ground
+    np.testing.assert_allclose(g.response_fk(20.0, [0.3], y=[10.0]), ref.response_fk(20.0, [0.3], y=[10.0]),
+                               rtol=1e-9)
+    assert sc._layered_ground(s.ground).layers[0].cs == 309.0
+    from railvib.inspect_inputs import resolved_inputs
+
+    text = "\n".join(resolved_inputs(s))
+    assert "section read from mesh 'section.msh': 24 finite elements (lining), 34 boundary elements (soil)" in text
+
+
+def test_bad_mesh_scenarios_name_the_key(tmp_path):
+    _, path = _mesh_scenario(tmp_path, MESH_GROUND.replace('name = "soil"', 'name = "clay"'))
+    msg = one_error(path.read_text().replace('mesh = "section.msh"', f'mesh = "{tmp_path / "section.msh"}"'))
+    assert msg.startswith("ground.mesh: mesh 'section.msh': physical group = 'soil': names no soil"), msg
+    _, path = _mesh_scenario(tmp_path, MESH_GROUND.replace("density = 2500.0\n", ""))
+    with pytest.raises(sc.ScenarioError, match=r"ground.regions\[0\]: give young, poisson and density"):
+        sc.load_scenario(path)
+    _, path = _mesh_scenario(tmp_path, MESH_GROUND.replace('mesh = "section.msh"',
+                                                           'mesh = "section.msh"\npreset = "pip_tunnel"'))
+    with pytest.raises(sc.ScenarioError, match="ground.mesh = .*give either ground.preset"):
+        sc.load_scenario(path)
+    # the mesh rule at fmax: the 3 m surface elements are too long at 50 Hz
+    _, path = _mesh_scenario(tmp_path)
+    text = path.read_text().replace("fmax = 12.5", "fmax = 50.0")
+    msg = one_error(text.replace('mesh = "section.msh"', f'mesh = "{tmp_path / "section.msh"}"'))
+    assert msg.startswith("ground.mesh: mesh 'section.msh': BE element 24 length = 3.0: must be <= 1.832 m: 6 nodes per shear wavelength (5.495 m at 56.23 Hz"), msg

@@ -49,7 +49,7 @@ def test_every_key_is_on_the_page_with_its_unit_default_and_doc():
     specs = _specs()
     assert [p for p, _ in specs] == [
         "train", "train.cars", "track", "track.rail", "track.pad", "track.sleeper", "track.support",
-        "track.joint", "roughness", "ground", "ground.layers", "receivers", "analysis", "outputs"]
+        "track.joint", "roughness", "ground", "ground.layers", "ground.regions", "receivers", "analysis", "outputs"]
     rows = {line.split(" | ")[0] for line in page.splitlines() if line.startswith("| `")}
     for path, cls in specs + [("", sc.Scenario), ("receivers", None)]:
         fields = schema.RECEIVER_SET_FIELDS if cls is None else schema.fields_of(cls)
@@ -61,7 +61,7 @@ def test_every_key_is_on_the_page_with_its_unit_default_and_doc():
     order = [h.strip("`").split("`")[0] for h in headings[2:]]
     assert order == ["[train]", "[[train.cars]]", "[track]", "[track.rail]", "[track.pad]",
                      "[track.sleeper]", "[track.support]", "[track.joint]", "[roughness]", "[ground]",
-                     "[[ground.layers]]", "receivers", "receivers = {distances = [...]}",
+                     "[[ground.layers]]", "[[ground.regions]]", "receivers", "receivers = {distances = [...]}",
                      "[[receivers]]", "[analysis]", "[outputs]"]
 
 

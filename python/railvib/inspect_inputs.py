@@ -216,7 +216,8 @@ def resolved_sections(scenario, built=None) -> list[tuple[str, list[str]]]:
     rough = [_line(1, "seed", s.roughness.seed)] + _roughness_lines(built.roughness)
     ground = [_line(1, "model", s.ground.model)]
     if s.ground.model == "febe25d":
-        ground += [_line(1, "tunnel", s.ground.preset), "  the soil around the tunnel (boundary elements):"]
+        ground += [_line(1, "tunnel", s.ground.preset) if s.ground.preset else _line(1, "mesh", s.ground.mesh),
+                   "  the (slowest) soil around the tunnel (boundary elements):"]
     ground += _ground_lines(sc._layered_ground(s.ground))
     texts = [str(w.message) for w in caught] + found
     return [

@@ -305,7 +305,7 @@ def _size_check(where: str, length: float, cs: float, f_max: float) -> None:
     limit = bem25d.max_element_length(cs, f_max, bem25d.MIN_NODES_PER_WAVELENGTH)
     if length > limit * (1 + 1e-9):
         v._fail(f"{where} length", round(length, 6), f"must be <= {limit:.4g} m: {bem25d.MIN_NODES_PER_WAVELENGTH:g} "
-                f"nodes per shear wavelength ({cs / f_max:.4g} m at {f_max:g} Hz, cs {cs:.4g} m/s; thesis eq. "
+                f"nodes per shear wavelength ({cs / f_max:.4g} m at {f_max:.4g} Hz, cs {cs:.4g} m/s; thesis eq. "
                 "4.1); refine the mesh or lower f_max")
 
 

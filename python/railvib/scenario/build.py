@@ -135,9 +135,37 @@ def _tunnel_preset(spec: GroundSpec):
     return getattr(presets, TUNNEL_PRESETS[spec.preset])
 
 
+def _mesh_materials(spec: GroundSpec):
+    """(materials, soils) by physical-group name of a tunnel's mesh file ([[ground.regions]])."""
+    from railvib.ground import Layer
+    from railvib.ground.febe25d import SolidMaterial
+
+    materials, soils = {}, {}
+    for r in spec.regions or ():
+        if r.young is not None:
+            assert r.poisson is not None and r.density is not None  # the loader checks
+            materials[r.name] = SolidMaterial(r.young, r.poisson, r.density, r.loss_factor)
+        else:
+            assert r.cp is not None and r.cs is not None and r.rho is not None  # the loader checks
+            soils[r.name] = Layer(None, r.cp, r.cs, r.rho, r.loss_factor)
+    return materials, soils
+
+
+def _build_tunnel_mesh(spec: GroundSpec, f_max: float | None = None):
+    """The FE-BE model of a tunnel's mesh file (railvib.ground.mesh_io.read_msh)."""
+    from railvib.ground import mesh_io
+
+    assert spec.mesh is not None
+    materials, soils = _mesh_materials(spec)
+    return mesh_io.read_msh(spec.mesh, materials, soils, load=spec.load, f_max=f_max)
+
+
 def _tunnel_soil(spec: GroundSpec):
-    """The soil (a railvib.ground.Layer) of a tunnel preset."""
+    """The soil (a railvib.ground.Layer) of a tunnel preset, or the slowest soil of a mesh file."""
     from railvib import presets
+
+    if spec.mesh is not None:
+        return min(_mesh_materials(spec)[1].values(), key=lambda layer: layer.cs)
 
     assert spec.preset is not None  # the loader checks
     return getattr(presets, TUNNEL_PRESETS[spec.preset] + "_soil")()
@@ -180,11 +208,15 @@ def _build_tunnel(spec: GroundSpec, element_length: float, width: float):
 def _build_tunnel_alone(spec: GroundSpec):
     """The loader's check of a tunnel spec: the tunnel built with a coarse surface mesh (the
     mesh of the run follows from the receivers and analysis.fmax)."""
+    if spec.mesh is not None:
+        return _build_tunnel_mesh(spec)
     depth = _tunnel_depth(spec)
     return _build_tunnel(spec, spec.element_length or depth / 4.0, spec.width or 4.0 * depth)
 
 
 def _build_ground(spec: GroundSpec, receivers=None, fmax: float | None = None):
+    if spec.model == "febe25d" and spec.mesh is not None:
+        return _build_tunnel_mesh(spec)
     if spec.model == "febe25d":
         assert fmax is not None  # the mesh rule of the surface is set at fmax
         element, width, _ = _tunnel_mesh_size(spec, receivers, fmax)

@@ -497,6 +497,15 @@ def _check_tunnel_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -
     from railvib.scenario.build import _tunnel_preset
 
     f_top = _bem_top_frequency(analysis)
+    if spec.mesh is not None:
+        from railvib.scenario.build import _build_tunnel_mesh
+        from railvib.scenario.values import _physics_error
+
+        try:
+            _build_tunnel_mesh(spec, f_max=f_top)
+        except ValueError as exc:
+            _physics_error("ground.mesh", exc, err)
+        return
     element, width, cs = _tunnel_mesh_size(spec, receivers, f_top)
     farthest = max(abs(r.y) for r in receivers)
     if width / 2.0 <= farthest:

@@ -55,9 +55,17 @@ def load_scenario(path_or_text, name: str | None = None) -> Scenario:
         path = Path(path_or_text)
         text, default = _read_scenario_file(path), path.stem
         default = name or default
-        return _validate(_parse(text, f"scenario file {str(path)!r}"), default)
+        return _validate(_relative_to(_parse(text, f"scenario file {str(path)!r}"), path.parent), default)
     default = name or default
     return _validate(_parse(text, f"scenario {default!r}"), default)
+
+
+def _relative_to(data: dict, folder: Path) -> dict:
+    """The scenario with its file paths (ground.mesh) relative to ``folder``, the scenario file's."""
+    ground = data.get("ground")
+    if isinstance(ground, dict) and isinstance(ground.get("mesh"), str) and not Path(ground["mesh"]).is_absolute():
+        ground["mesh"] = str((folder / ground["mesh"]).resolve())
+    return data
 
 
 def _read_scenario_file(path: Path) -> str:

@@ -18,14 +18,14 @@ from railvib.scenario.build import (_build_joint, _build_layer, _build_roughness
                                    _build_tunnel_alone)
 from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs, _check_tunnel_mesh
 from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, CAR_FIELDS, GROUND_FIELDS,
-                                     GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS,
+                                     GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS, REGION_FIELDS,
                                      PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
                                      RECEIVER_SET_FIELDS, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
                                      SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
                                      TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS,
                                      TRAIN_PRESETS, TRAIN_TABLES, TUNNEL_PRESETS, _ISO2631_FACTOR_NAMES, AnalysisSpec,
                                      CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
-                                     PadSpec, RailSpec, ReceiverSpec, RoughnessSpec, Scenario,
+                                     PadSpec, RailSpec, ReceiverSpec, RegionSpec, RoughnessSpec, Scenario,
                                      SleeperSpec, SupportSpec, TrackSpec, TrainSpec,
                                      _ground_preset_names)
 from railvib.scenario.values import (_NOVALUE, ScenarioError, _check_table, _Collector,
@@ -212,6 +212,7 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
     if vals is None:
         return None
     layers_raw = vals.pop("layers", None)
+    regions_raw = vals.pop("regions", None)
     ok = _ok(vals)
     preset = vals["preset"]
     if preset in TUNNEL_PRESETS and vals["model"] != "febe25d":
@@ -225,10 +226,15 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
     tunnel = vals["model"] == "febe25d"
     ok = _tunnel_keys(vals, layers_raw, err) and ok
     if tunnel:
-        if not ok:
+        regions = _regions(regions_raw, vals, err)
+        if not ok or regions is None:
             return None
-        return _accepted("ground", GroundSpec(**{k: vals[k] for k in GROUND_FIELDS}), _build_tunnel_alone,
-                         err)
+        return _accepted("ground.mesh" if vals["mesh"] else "ground",
+                         GroundSpec(**{k: vals[k] for k in GROUND_FIELDS}, regions=regions or None),
+                         _build_tunnel_alone, err)
+    if regions_raw is not None:
+        err.add("ground.regions", _NOVALUE, "only for ground.model = 'febe25d' with ground.mesh")
+        ok = False
     if preset is not None:
         names = _ground_preset_names()
         if preset not in names:
@@ -298,21 +304,67 @@ _TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "conv
                        "invert_height": "convurt_tunnel"}
 
 
+_SOLID_KEYS, _SOIL_KEYS = ("young", "poisson", "density"), ("cp", "cs", "rho")
+
+
+def _regions(raw, vals: dict, err: _Collector):
+    """The [[ground.regions]] of a mesh file (a tuple, () without a mesh), or None if wrong."""
+    if vals["mesh"] is None:
+        if raw is not None:
+            err.add("ground.regions", _NOVALUE, "only with ground.mesh (a tunnel preset has its materials)")
+            return None
+        return ()
+    if not isinstance(raw, list) or not raw:
+        err.add("ground.regions", _NOVALUE, "missing: ground.mesh needs [[ground.regions]], one per physical "
+                "group of the file: name and young, poisson, density (FE) or cp, cs, rho (BE soil), "
+                "loss_factor")
+        return None
+    out = []
+    for i, path, rv in _each_table("ground.regions", raw, REGION_FIELDS, err):
+        if not _ok(rv):
+            return None
+        solid = [k for k in _SOLID_KEYS if rv[k] is not None]
+        soil = [k for k in _SOIL_KEYS if rv[k] is not None]
+        if bool(solid) == bool(soil) or (solid and len(solid) < 3) or (soil and len(soil) < 3):
+            err.add(path, _NOVALUE, "give young, poisson and density (an FE material) or cp, cs and rho (a BE "
+                    "soil), not a mix")
+            return None
+        out.append(RegionSpec(**rv))
+    return tuple(out)
+
+
 def _tunnel_keys(vals: dict, layers_raw, err: _Collector) -> bool:
     """The relations of the tunnel keys (ground.model = 'febe25d'); False if one is wrong."""
     ok = True
     model, preset = vals["model"], vals["preset"]
     if model != "febe25d":
-        for key in _TUNNEL_KEYS:
+        for key in _TUNNEL_KEYS + ("mesh", "load"):
             if vals[key] is not None:
                 err.add(f"ground.{key}", vals[key], f"only for ground.model = 'febe25d' (a tunnel; here "
                         f"{model!r})")
                 ok = False
         return ok
+    if vals["mesh"] is not None:
+        if preset is not None:
+            err.add("ground.mesh", vals["mesh"], "give either ground.preset (a tunnel preset) or ground.mesh, "
+                    "not both")
+            return False
+        for key in _TUNNEL_KEYS[:5] + ("invert_height", "element_length", "width"):
+            if vals.get(key) is not None:
+                err.add(f"ground.{key}", vals[key], "only for a tunnel preset: a mesh file gives the section")
+                ok = False
+        if vals["load"] is not None and len(vals["load"]) != 2:
+            err.add("ground.load", list(vals["load"]), "must be [y, z], m")
+            ok = False
+        return ok
+    for key in ("load",):
+        if vals[key] is not None:
+            err.add(f"ground.{key}", list(vals[key]), "only with ground.mesh")
+            ok = False
     if preset is None:
         if not err.suggested & {"ground.preset"}:
             err.add("ground.preset", _NOVALUE, "missing: ground.model = 'febe25d' needs a tunnel preset, "
-                    "one of " + ", ".join(map(repr, TUNNEL_PRESETS)))
+                    "one of " + ", ".join(map(repr, TUNNEL_PRESETS)) + ", or a mesh file (ground.mesh)")
         return False
     if preset not in TUNNEL_PRESETS:
         err.add("ground.preset", preset, "must be a tunnel preset with ground.model = 'febe25d': one of "

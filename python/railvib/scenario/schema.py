@@ -425,6 +425,23 @@ class LayerSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class RegionSpec:
+    """A physical group of a tunnel's mesh file (``[[ground.regions]]``, model = 'febe25d' with
+    mesh): an FE material (young, poisson, density) of a 2D group, or the soil (cp, cs, rho) of the
+    BE sub-domain a 1D group bounds."""
+
+    name: str = key("str", required=True, doc="the physical group's name in the mesh file")
+    young: float | None = positive("Pa", doc="FE material: Young's modulus")
+    poisson: float | None = key(low=-1.0, high=0.5, low_open=True, high_open=True,
+                                doc="FE material: Poisson's ratio")
+    density: float | None = positive("kg/m^3", doc="FE material: density")
+    cp: float | None = positive("m/s", doc="BE soil: compressional wave speed")
+    cs: float | None = positive("m/s", doc="BE soil: shear wave speed")
+    rho: float | None = positive("kg/m^3", doc="BE soil: density")
+    loss_factor: float = key(required=True, low=0.0, high=2.0, doc="loss factor (a BE soil's > 0)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class GroundSpec:
     """Ground: a model on the layers of a preset or of ``layers``."""
 
@@ -466,6 +483,15 @@ class GroundSpec:
                                          "inner surface (the nearest lining node's is used; 0: no "
                                          "invert); the load point is the centre of its top",
                                          default_text="0.5 m (assumed: the thesis gives no dimension)")
+    mesh: str | None = key("str", doc="model = 'febe25d': a gmsh .msh file of the section instead of "
+                           "a tunnel preset (railvib.ground.mesh_io.read_msh: quadratic elements, file y "
+                           "upwards), relative to the scenario file; its physical groups named in "
+                           "[[ground.regions]]")
+    load: tuple[float, ...] | None = key("numbers", unit="m", doc="mesh: the load point [y, z] of the "
+                                         "section (an FE node; z downwards, in the file's frame)",
+                                         default_text="the file's point group 'load'")
+    regions: tuple[RegionSpec, ...] | None = table(RegionSpec, "mesh: the materials and soils of the "
+                                                   "mesh file's physical groups", many=True)
     section_frequency: float | None = positive("Hz", doc="model = 'febe25d': the frequency of the "
                                                "report's deformed section", default_text="40 Hz, or "
                                                "analysis.fmax if lower")
@@ -621,4 +647,5 @@ RAIL_FIELDS, PAD_FIELDS, SLEEPER_FIELDS, SUPPORT_FIELDS, JOINT_FIELDS = (
 ROUGHNESS_FIELDS = fields_of(RoughnessSpec)
 GROUND_FIELDS, GROUND_TABLES = fields_of(GroundSpec), tables_of(GroundSpec)
 LAYER_FIELDS, RECEIVER_POINT_FIELDS = fields_of(LayerSpec), fields_of(ReceiverSpec)
+REGION_FIELDS = fields_of(RegionSpec)
 ANALYSIS_FIELDS, OUTPUT_FIELDS = fields_of(AnalysisSpec), fields_of(OutputSpec)
