@@ -129,3 +129,28 @@ def test_box_tunnel_far_field_is_that_of_a_circular_tunnel_of_the_same_area():
         diff = db(m.response_fk(f, [0.0, 0.2], y=[20.0]), ring.response_fk(f, [0.0, 0.2], y=[20.0]))
         print(f, np.round(diff.ravel(), 2))
         assert np.all(np.abs(diff) < 3.0), diff
+
+
+def test_receivers_between_fe_nodes_by_the_shape_functions():
+    """A point in the middle of the lining's thickness, between the nodes of one element ring
+    (n_through = 1: the mid ring has nodes at every other angle), against the same point as a
+    node of a mesh with two rings through (n_through = 2), full space, per (f, k): within 1 %
+    (measured 0.3-0.7 %); 0.1 mm from a node into its element, the node's value within 0.1 %."""
+    one = fb.lined_tunnel(2.75, 0.25, CONCRETE, SOIL, n_around=24, n_through=1)
+    two = fb.lined_tunnel(2.75, 0.25, CONCRETE, SOIL, n_around=24, n_through=2)
+    theta = np.pi * 3 / 24                       # an odd angle of n_around = 24: no mid-ring node of `one`
+    r = 2.75 + 0.125
+    y, z = -r * np.sin(theta), r * np.cos(theta)
+    assert np.min(np.hypot(*(one.section.nodes - [y, z]).T)) > 0.1          # not a node of `one`
+    assert np.min(np.hypot(*(two.section.nodes - [y, z]).T)) < 1e-9         # a node of `two`
+    for comp in ("zz", "yz"):
+        u1 = one.response_fk(30.0, [0.0, 0.5], y=[y], z=[z], component=comp)
+        u2 = two.response_fk(30.0, [0.0, 0.5], y=[y], z=[z], component=comp)
+        print(comp, np.abs(u1 / u2 - 1).ravel())
+        assert np.all(np.abs(u1 / u2 - 1) < 0.01), (comp, u1, u2)
+    node = one.section.nodes[5]
+    toward = one.section.nodes[[n for e in one.section.elements if 5 in e.nodes for n in e.nodes]].mean(axis=0)
+    shifted = node + 1e-4 * (toward - node) / np.linalg.norm(toward - node)   # 0.1 mm into an element
+    u_node = one.response_fk(30.0, [0.3], y=[node[0]], z=[node[1]])
+    u_near = one.response_fk(30.0, [0.3], y=[shifted[0]], z=[shifted[1]])
+    np.testing.assert_allclose(u_near, u_node, rtol=1e-3)

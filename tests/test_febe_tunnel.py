@@ -79,11 +79,9 @@ def test_tunnel_presets_are_ground_models():
 
 def test_receivers_inside_the_structure_are_refused_not_taken_for_soil():
     """A full-space receiver that is neither an FE node nor on the BE boundary is taken as
-    a point of the soil; one inside the lining or the tunnel's cavity is inside the
-    structure and must be refused, not given the soil's Green's function."""
+    a point of the soil; one in the tunnel's cavity is inside the structure, in no element,
+    and must be refused, not given the soil's Green's function (one inside the lining is
+    interpolated in its element: tests/test_febe_generators.py)."""
     model = pip_model(24)
-    r = 2.75 + 0.13  # inside the 0.25 m lining, between its node rings
-    angle = np.deg2rad(37.0)
-    for y, z in ((0.0, 0.0), (r * np.cos(angle), r * np.sin(angle))):
-        with pytest.raises(ValueError, match="inside the closed BE boundary"):
-            model.transfer_receptance(np.array([20.0]), 0.0, y, "zz", z=z)
+    with pytest.raises(ValueError, match="inside the closed BE boundary but in no finite element"):
+        model.transfer_receptance(np.array([20.0]), 0.0, 0.0, "zz", z=0.0)

@@ -49,8 +49,7 @@ in a block of FE soil whose circular outer boundary is the FE-BE interface.
 
 Not yet available: BE boundaries with corners (the BE free term is that of a
 smooth boundary, so an FE block cannot reach the free surface at an angle),
-embankments, receivers inside FE elements (between nodes), the mirror
-symmetry in the coupled solve.
+embankments, the mirror symmetry in the coupled solve.
 """
 
 from __future__ import annotations
@@ -620,6 +619,60 @@ def _locate_on_boundary(mesh, y: float, z: float, tol: float):
     return None
 
 
+def _shape2d(n_nodes: int, r: float, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Shape functions N (n,) and their derivatives (2, n) in (r, s) of the 8-node quadrilateral
+    (r, s in [-1, 1]) or the 6-node triangle (r, s >= 0, r + s <= 1), node order as gmsh."""
+    if n_nodes == 8:
+        rc = np.array([-1.0, 1.0, 1.0, -1.0])
+        sc = np.array([-1.0, -1.0, 1.0, 1.0])
+        n = np.empty(8)
+        n[:4] = 0.25 * (1 + rc * r) * (1 + sc * s) * (rc * r + sc * s - 1)
+        n[4], n[6] = 0.5 * (1 - r * r) * (1 - s), 0.5 * (1 - r * r) * (1 + s)
+        n[5], n[7] = 0.5 * (1 + r) * (1 - s * s), 0.5 * (1 - r) * (1 - s * s)
+        dr = np.empty(8)
+        ds = np.empty(8)
+        dr[:4] = 0.25 * rc * (1 + sc * s) * (2 * rc * r + sc * s)
+        ds[:4] = 0.25 * sc * (1 + rc * r) * (rc * r + 2 * sc * s)
+        dr[4], ds[4] = -r * (1 - s), -0.5 * (1 - r * r)
+        dr[5], ds[5] = 0.5 * (1 - s * s), -s * (1 + r)
+        dr[6], ds[6] = -r * (1 + s), 0.5 * (1 - r * r)
+        dr[7], ds[7] = -0.5 * (1 - s * s), -s * (1 - r)
+        return n, np.array([dr, ds])
+    t = 1.0 - r - s
+    n = np.array([t * (2 * t - 1), r * (2 * r - 1), s * (2 * s - 1), 4 * r * t, 4 * r * s, 4 * s * t])
+    dr = np.array([-(4 * t - 1), 4 * r - 1, 0.0, 4 * (t - r), 4 * s, -4 * s])
+    ds = np.array([-(4 * t - 1), 0.0, 4 * s - 1, -4 * r, 4 * r, 4 * (t - s)])
+    return n, np.array([dr, ds])
+
+
+def _locate_in_element(section: Section, y: float, z: float, tol: float):
+    """(element, shape-function weights of its nodes) of the FE element holding (y, z), or None
+    (the isoparametric map inverted by Newton's method from the element's centre)."""
+    p = np.array([y, z])
+    for e, el in enumerate(section.elements):
+        xy = section.nodes[list(el.nodes)]
+        if np.any(p < xy.min(axis=0) - tol) or np.any(p > xy.max(axis=0) + tol):
+            continue
+        quad = len(el.nodes) == 8
+        rs = np.zeros(2) if quad else np.full(2, 1.0 / 3.0)
+        for _ in range(30):
+            n, dn = _shape2d(len(el.nodes), rs[0], rs[1])
+            jac = dn @ xy                                     # d(y, z) / d(r, s), rows r, s
+            step = np.linalg.solve(jac.T, p - n @ xy)
+            rs = rs + step
+            if np.max(np.abs(step)) < 1e-13:
+                break
+        n, _ = _shape2d(len(el.nodes), rs[0], rs[1])
+        if np.linalg.norm(n @ xy - p) > tol:
+            continue
+        eps = 1e-9
+        inside = (np.all(np.abs(rs) <= 1 + eps) if quad else
+                  (rs.min() >= -eps and rs.sum() <= 1 + eps))
+        if inside:
+            return e, n
+    return None
+
+
 def _find_interface(section: Section, mesh, tol: float) -> tuple:
     """(FE node, BE node) pairs of the nodes at the same point (within tol, m)."""
     pairs = []
@@ -679,8 +732,9 @@ class Model(GroundModel):
     edge : {"rayleigh", "none"}
         Treatment of the truncated ends of the BE mesh (as in bem25d).
 
-    The receivers are FE nodes or points on the BE boundary (between BE nodes
-    by the elements' shape functions).
+    The receivers are FE nodes, points inside FE elements or on the BE boundary
+    (between nodes by the elements' shape functions), or (full space) points of
+    the soil.
     """
 
     section: Section
@@ -826,7 +880,7 @@ class Model(GroundModel):
     def _outputs(self, ym, zm):
         """Solver outputs for the cross-section points (mesh frame)."""
         tol = 1e-6 * max(1.0, float(np.max(np.abs(self.mesh.nodes))))
-        out = []
+        out: list[tuple] = []
         for y, z in zip(ym, zm):
             d = np.hypot(self.section.nodes[:, 0] - y, self.section.nodes[:, 1] - z)
             a = int(np.argmin(d))
@@ -837,14 +891,19 @@ class Model(GroundModel):
             if hit is not None:
                 out.append(("be", hit[0], hit[1], 0.0))
                 continue
+            inside = _locate_in_element(self.section, float(y), float(z), tol)
+            if inside is not None:       # between FE nodes: the element's shape functions
+                e, weights = inside
+                out.append(("fe_at", tuple(zip(self.section.elements[e].nodes, weights))))
+                continue
             if len(self.mesh.domains) != 1 or self.mesh.truncated_ends:
                 v._fail("receiver", (float(y), float(z)),
                         "must be an FE node or lie on the BE boundary (mesh frame (y, z)); points inside the "
                         "ground are supported for one closed BE sub-domain (a full space)")
             if abs(_winding_number(self.mesh, y, z)) > 0.5:
                 v._fail("receiver", (float(y), float(z)),
-                        "lies inside the closed BE boundary, in the structure (mesh frame (y, z)): a receiver "
-                        "there must be an FE node (points between FE nodes are not supported yet)")
+                        "lies inside the closed BE boundary but in no finite element (mesh frame (y, z)): in the "
+                        "structure's cavity, where there is no material")
             out.append(("interior", 0, float(y), float(z)))
         return out
 
@@ -858,12 +917,33 @@ class Model(GroundModel):
         doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
                 for m, (idx, fl) in zip(self.materials, ms.domains)]
         ke = self._edge_wavenumbers(freq)
+        # points between FE nodes: the nodes of their element, combined by the shape functions
+        expanded: list = []
+        weights = np.zeros((len(outputs), 0))
+        rows = []
+        for o in outputs:
+            if o[0] == "fe_at":
+                rows.append([(len(expanded) + j, w) for j, (_, w) in enumerate(o[1])])
+                expanded += [("fe", int(node), 0.0, 0.0) for node, _ in o[1]]
+            else:
+                rows.append([(len(expanded), 1.0)])
+                expanded.append(o)
+        interpolated = len(expanded) != len(outputs)
+        if interpolated:
+            weights = np.zeros((len(outputs), len(expanded)))
+            for p, row in enumerate(rows):
+                for q, w in row:
+                    weights[p, q] += w
+            outputs = expanded
         raw, info = core.febe25d_solve(
             self.section.core, np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
             np.ascontiguousarray(bc.ca), np.ascontiguousarray(bc.cb),
             list(ms.truncated_ends), list(self.interface), loads, outputs,
             np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list], ke)
-        return [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)], info
+        out = [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)]
+        if interpolated:
+            out = [np.einsum("po,kocl->kpcl", weights, r) for r in out]
+        return out, info
 
     def deformed_shape(self, f: float, k: float = 0.0):
         """Displacements (m/N) of every FE node and every BE node at one (f, k) pair for the unit
