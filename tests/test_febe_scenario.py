@@ -163,7 +163,7 @@ def test_scenario_frequency_step_reaches_the_coupling():
 @pytest.mark.slow
 def test_tunnel_scenario_runs_end_to_end(tmp_path):
     """``railvib run`` of the tunnel: the report folder is written, the levels are finite
-    and the receiver above the tunnel hears more than the one 10 m aside (measured: about 7
+    and the receiver above the tunnel hears more than the one 10 m aside (measured: 4 to 8
     minutes on a loaded 2-core machine, the ground's 3 frequencies x 160 wavenumbers)."""
     from railvib import run
 
