@@ -129,20 +129,24 @@ def pip_tunnel(ground: str = "full_space", n_around: int = 48, n_through: int = 
     :class:`railvib.ground.febe25d.Model` loaded at the invert.
     """
     from railvib import _validate as v
-    from railvib.ground import Layer
     from railvib.ground import febe25d as fb
 
     ground = v.one_of("ground", ground, ("full_space", "half_space"))
     lining = fb.SolidMaterial(young=50e9, poisson=0.3, density=2500.0, loss_factor=0.03)
-    soil = Layer(None, cp=944.0, cs=309.0, rho=2000.0, loss_factor=0.1)
+    soil = pip_tunnel_soil()
     return fb.lined_tunnel(2.75, 0.25, lining, soil, n_around=n_around, n_through=n_through,
                            depth=None if ground == "full_space" else depth,
                            surface_element_length=surface_element_length, surface_width=surface_width)
 
 
+#: The concrete of the CONVURT tunnel's invert (thesis table A.2: E 3.5e10 Pa, nu 0.28, 2000 kg/m^3;
+#: the loss factor, not in the thesis, assumed 0.02).
+CONVURT_INVERT_CONCRETE = (3.5e10, 0.28, 2000.0, 0.02)
+
+
 def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_density: float = 7200.0,
                    n_around: int = 32, surface_element_length: float = 0.5, surface_width: float = 60.0,
-                   full_space: bool = False):
+                   full_space: bool = False, invert_height: float = 0.5):
     """The CONVURT tunnel of the thesis (app. A): a cast-iron lining of external radius
     1.953 m, 0.022 m thick (table A.2: E 1.2e11 Pa, nu 0.3, 7200 kg/m^3), its axis
     ``depth`` m (about 28 m) deep in the deep London-clay layer of table A.3 (cp 1571,
@@ -150,12 +154,15 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
 
     ``wall_thickness`` and ``wall_density`` give the equivalent wall of thesis 4.2.3 (the
     thickness grows inwards from the external radius).  The lining's loss factor is not
-    in the thesis: 0.02 is used.  Not modelled yet: the concrete invert and the upper soil
-    layer (the tunnel is in a homogeneous half-space, or a full space with
-    ``full_space=True``).
+    in the thesis: 0.02 is used.  The concrete invert (table A.2: E 3.5e10 Pa, nu 0.28,
+    2000 kg/m^3, loss factor assumed 0.02) fills the bottom of the lining up to a flat top
+    ``invert_height`` m above the lowest point of the inner surface (0.5 m by default: the
+    thesis shows the invert only on a drawing, fig. A.2, without its dimensions; the height
+    used is the nearest lining node's, in the model's description; 0: no invert); the load
+    point is then the centre of the invert's top.  Not modelled: the upper soil layer (the
+    tunnel is in a homogeneous half-space, or a full space with ``full_space=True``).
     """
     from railvib import _validate as v
-    from railvib.ground import Layer
     from railvib.ground import febe25d as fb
 
     t = v.positive("wall_thickness", wall_thickness)
@@ -163,10 +170,29 @@ def convurt_tunnel(depth: float = 28.0, wall_thickness: float = 0.022, wall_dens
         v._fail("wall_thickness", t, "must be < the external radius 1.953 m")
     lining = fb.SolidMaterial(young=1.2e11, poisson=0.3, density=v.positive("wall_density", wall_density),
                               loss_factor=0.02)
-    soil = Layer(None, cp=1571.0, cs=220.0, rho=1980.0, loss_factor=2 * 0.039)
+    soil = convurt_tunnel_soil()
+    invert_height = v.non_negative("invert_height", invert_height)
+    e, nu, rho, eta = CONVURT_INVERT_CONCRETE
+    invert = (invert_height, fb.SolidMaterial(e, nu, rho, eta)) if invert_height > 0 else None
     return fb.lined_tunnel(1.953 - t, t, lining, soil, n_around=n_around, n_through=1,
                            depth=None if full_space else depth, surface_element_length=surface_element_length,
-                           surface_width=surface_width)
+                           surface_width=surface_width, invert=invert)
 
 
-__all__ += ["pip_tunnel", "convurt_tunnel"]
+def pip_tunnel_soil():
+    """The soil of the Pipe-in-Pipe reference tunnel: cp 944 m/s, cs 309 m/s, 2000 kg/m^3,
+    loss factor 0.1 (a :class:`railvib.ground.Layer`, the half-space)."""
+    from railvib.ground import Layer
+
+    return Layer(None, cp=944.0, cs=309.0, rho=2000.0, loss_factor=0.1)
+
+
+def convurt_tunnel_soil():
+    """The soil of the CONVURT tunnel: the deep London-clay layer of thesis table A.3, cp
+    1571 m/s, cs 220 m/s, 1980 kg/m^3, loss factor 2 x 0.039 (a :class:`railvib.ground.Layer`)."""
+    from railvib.ground import Layer
+
+    return Layer(None, cp=1571.0, cs=220.0, rho=1980.0, loss_factor=2 * 0.039)
+
+
+__all__ += ["pip_tunnel", "convurt_tunnel", "pip_tunnel_soil", "convurt_tunnel_soil"]

@@ -14,18 +14,19 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from railvib.scenario.build import _build_joint, _build_layer, _build_roughness, _build_track
-from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs
+from railvib.scenario.build import (_build_joint, _build_layer, _build_roughness, _build_track,
+                                   _build_tunnel_alone)
+from railvib.scenario.checks import _check_bem_mesh, _check_run_inputs, _check_tunnel_mesh
 from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, CAR_FIELDS, GROUND_FIELDS,
-                                     GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS,
+                                     GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS, REGION_FIELDS,
                                      PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
                                      MAX_GRID_RECEIVERS, RECEIVER_GRID_FIELDS, RECEIVER_SET_FIELDS,
                                      RECEIVER_SET_TABLES, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
                                      SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
                                      TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS,
-                                     TRAIN_PRESETS, TRAIN_TABLES, _ISO2631_FACTOR_NAMES, AnalysisSpec,
+                                     TRAIN_PRESETS, TRAIN_TABLES, TUNNEL_PRESETS, _ISO2631_FACTOR_NAMES, AnalysisSpec,
                                      CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
-                                     PadSpec, RailSpec, ReceiverGridSpec, ReceiverSpec, RoughnessSpec,
+                                     PadSpec, RailSpec, ReceiverGridSpec, ReceiverSpec, RegionSpec, RoughnessSpec,
                                      Scenario,
                                      SleeperSpec, SupportSpec, TrackSpec, TrainSpec,
                                      _ground_preset_names)
@@ -214,8 +215,29 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
     if vals is None:
         return None
     layers_raw = vals.pop("layers", None)
+    regions_raw = vals.pop("regions", None)
     ok = _ok(vals)
     preset = vals["preset"]
+    if preset in TUNNEL_PRESETS and vals["model"] != "febe25d":
+        err.add("ground.preset", preset, "is a tunnel: it needs ground.model = 'febe25d'")
+        return None
+    for key in ("element_length", "width"):
+        if vals[key] is not None and vals["model"] not in ("bem25d", "febe25d"):
+            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' or 'febe25d' (here "
+                    f"{vals['model']!r})")
+            ok = False
+    tunnel = vals["model"] == "febe25d"
+    ok = _tunnel_keys(vals, layers_raw, err) and ok
+    if tunnel:
+        regions = _regions(regions_raw, vals, err)
+        if not ok or regions is None:
+            return None
+        return _accepted("ground.mesh" if vals["mesh"] else "ground",
+                         GroundSpec(**{k: vals[k] for k in GROUND_FIELDS}, regions=regions or None),
+                         _build_tunnel_alone, err)
+    if regions_raw is not None:
+        err.add("ground.regions", _NOVALUE, "only for ground.model = 'febe25d' with ground.mesh")
+        ok = False
     if preset is not None:
         names = _ground_preset_names()
         if preset not in names:
@@ -231,11 +253,6 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         err.add("ground.upper_layer_thickness", vals["upper_layer_thickness"],
                 "only for ground.preset = 'london_clay'")
         ok = False
-    for key in ("element_length", "width"):
-        if vals[key] is not None and vals["model"] != "bem25d":
-            err.add(f"ground.{key}", vals[key], f"only for ground.model = 'bem25d' (here "
-                    f"{vals['model']!r})")
-            ok = False
     if (preset is None) == (layers_raw is None):
         if err.suggested & {"ground.preset", "ground.layers"}:
             pass  # a misspelt preset / layers key: reported already
@@ -279,7 +296,106 @@ def _ground(raw, err: _Collector) -> GroundSpec | None:
         return None
     return GroundSpec(model=vals["model"], preset=preset,
                       upper_layer_thickness=vals["upper_layer_thickness"], layers=layers,
-                      element_length=vals["element_length"], width=vals["width"])
+                      element_length=vals["element_length"], width=vals["width"],
+                      frequency_step=vals["frequency_step"])
+
+
+#: The keys of a tunnel (ground.model = 'febe25d'), and those of one tunnel preset only.
+_TUNNEL_KEYS = ("ground", "depth", "n_around", "wall_thickness", "wall_density", "invert_height", "section_frequency",
+                "section_wavenumber")
+_TUNNEL_PRESET_KEYS = {"wall_thickness": "convurt_tunnel", "wall_density": "convurt_tunnel",
+                       "invert_height": "convurt_tunnel"}
+
+
+_SOLID_KEYS, _SOIL_KEYS = ("young", "poisson", "density"), ("cp", "cs", "rho")
+
+
+def _regions(raw, vals: dict, err: _Collector):
+    """The [[ground.regions]] of a mesh file (a tuple, () without a mesh), or None if wrong."""
+    if vals["mesh"] is None:
+        if raw is not None:
+            err.add("ground.regions", _NOVALUE, "only with ground.mesh (a tunnel preset has its materials)")
+            return None
+        return ()
+    if not isinstance(raw, list) or not raw:
+        err.add("ground.regions", _NOVALUE, "missing: ground.mesh needs [[ground.regions]], one per physical "
+                "group of the file: name and young, poisson, density (FE) or cp, cs, rho (BE soil), "
+                "loss_factor")
+        return None
+    out = []
+    for i, path, rv in _each_table("ground.regions", raw, REGION_FIELDS, err):
+        if not _ok(rv):
+            return None
+        solid = [k for k in _SOLID_KEYS if rv[k] is not None]
+        soil = [k for k in _SOIL_KEYS if rv[k] is not None]
+        if bool(solid) == bool(soil) or (solid and len(solid) < 3) or (soil and len(soil) < 3):
+            err.add(path, _NOVALUE, "give young, poisson and density (an FE material) or cp, cs and rho (a BE "
+                    "soil), not a mix")
+            return None
+        out.append(RegionSpec(**rv))
+    return tuple(out)
+
+
+def _tunnel_keys(vals: dict, layers_raw, err: _Collector) -> bool:
+    """The relations of the tunnel keys (ground.model = 'febe25d'); False if one is wrong."""
+    ok = True
+    model, preset = vals["model"], vals["preset"]
+    if model != "febe25d":
+        for key in _TUNNEL_KEYS + ("mesh", "load"):
+            if vals[key] is not None:
+                err.add(f"ground.{key}", vals[key], f"only for ground.model = 'febe25d' (a tunnel; here "
+                        f"{model!r})")
+                ok = False
+        return ok
+    if vals["mesh"] is not None:
+        if preset is not None:
+            err.add("ground.mesh", vals["mesh"], "give either ground.preset (a tunnel preset) or ground.mesh, "
+                    "not both")
+            return False
+        for key in _TUNNEL_KEYS[:5] + ("invert_height", "element_length", "width"):
+            if vals.get(key) is not None:
+                err.add(f"ground.{key}", vals[key], "only for a tunnel preset: a mesh file gives the section")
+                ok = False
+        if vals["load"] is not None and len(vals["load"]) != 2:
+            err.add("ground.load", list(vals["load"]), "must be [y, z], m")
+            ok = False
+        return ok
+    for key in ("load",):
+        if vals[key] is not None:
+            err.add(f"ground.{key}", list(vals[key]), "only with ground.mesh")
+            ok = False
+    if preset is None:
+        if not err.suggested & {"ground.preset"}:
+            err.add("ground.preset", _NOVALUE, "missing: ground.model = 'febe25d' needs a tunnel preset, "
+                    "one of " + ", ".join(map(repr, TUNNEL_PRESETS)) + ", or a mesh file (ground.mesh)")
+        return False
+    if preset not in TUNNEL_PRESETS:
+        err.add("ground.preset", preset, "must be a tunnel preset with ground.model = 'febe25d': one of "
+                + ", ".join(map(repr, TUNNEL_PRESETS)) + _suggest(preset, tuple(TUNNEL_PRESETS)))
+        return False
+    for key in ("upper_layer_thickness",):
+        if vals[key] is not None:
+            err.add(f"ground.{key}", vals[key], f"not for a tunnel (ground.model = 'febe25d'): the tunnel "
+                    f"preset {preset!r} has its own ground")
+            ok = False
+    if layers_raw is not None:
+        err.add("ground.layers", _NOVALUE, f"not for a tunnel (ground.model = 'febe25d'): the tunnel preset "
+                f"{preset!r} has its own ground")
+        ok = False
+    for key, only in _TUNNEL_PRESET_KEYS.items():
+        if vals[key] is not None and preset != only:
+            err.add(f"ground.{key}", vals[key], f"only for ground.preset = {only!r} (here {preset!r})")
+            ok = False
+    if vals["ground"] == "full_space":
+        err.add("ground.ground", "full_space", "a scenario's receivers are on the ground surface, which a "
+                "full space does not have: use 'half_space' (the Python API, e.g. "
+                "railvib.presets.pip_tunnel('full_space'), takes receivers at any depth)")
+        ok = False
+    if vals["wall_thickness"] is not None and not vals["wall_thickness"] < 1.953:
+        err.add("ground.wall_thickness", vals["wall_thickness"], "must be < 1.953 m, the external radius of "
+                "the CONVURT tunnel")
+        ok = False
+    return ok
 
 
 def _receiver_points(path: str, raw, middle, err: _Collector) -> list[ReceiverSpec] | None:
@@ -480,6 +596,8 @@ def _validate(data: dict, default_name: str) -> Scenario:
     outputs = _outputs(data.get("outputs"), err)
     if ground is not None and receivers is not None and analysis is not None and ground.model == "bem25d":
         _check_bem_mesh(ground, receivers, analysis, err)
+    if ground is not None and receivers is not None and analysis is not None and ground.model == "febe25d":
+        _check_tunnel_mesh(ground, receivers, analysis, err)
     if ground is not None and receivers is not None and analysis is not None:
         if ground.model in AXISYMMETRIC_MODELS and analysis.disc_radius is None \
                 and not err.suggested & {"analysis", "analysis.disc_radius"}:

@@ -42,7 +42,13 @@ TRACK_PRESETS: Mapping[str, str] = {"convurt": "convurt_track"}
 ROUGHNESS_PRESETS: tuple[str, ...] = ("none", "iso3095", "ore_low", "ore_high")
 #: Ground models: the axisymmetric layered half-space, and the 2.5D boundary
 #: elements (railvib.ground.bem25d) on the same layers.
-GROUND_MODELS: tuple[str, ...] = ("layered", "bem25d")
+GROUND_MODELS: tuple[str, ...] = ("layered", "bem25d", "febe25d")
+#: Tunnel presets of the FE-BE ground model "febe25d": scenario name -> function
+#: name in railvib.presets (each a lined tunnel in the ground of its own preset).
+TUNNEL_PRESETS: Mapping[str, str] = {"pip_tunnel": "pip_tunnel", "convurt_tunnel": "convurt_tunnel"}
+#: Where a tunnel of a scenario lies: under a free surface, or in a full space
+#: (refused in scenarios: their receivers are on the surface).
+TUNNEL_GROUNDS: tuple[str, ...] = ("half_space", "full_space")
 #: Surface beyond the farthest receiver on each side of a default 2.5D BE mesh, m
 #: (with edge elements a few metres suffice, railvib.ground.bem25d.halfspace).
 BEM_WIDTH_MARGIN = 5.0
@@ -419,21 +425,85 @@ class LayerSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+class RegionSpec:
+    """A physical group of a tunnel's mesh file (``[[ground.regions]]``, model = 'febe25d' with
+    mesh): an FE material (young, poisson, density) of a 2D group, or the soil (cp, cs, rho) of the
+    BE sub-domain a 1D group bounds."""
+
+    name: str = key("str", required=True, doc="the physical group's name in the mesh file")
+    young: float | None = positive("Pa", doc="FE material: Young's modulus")
+    poisson: float | None = key(low=-1.0, high=0.5, low_open=True, high_open=True,
+                                doc="FE material: Poisson's ratio")
+    density: float | None = positive("kg/m^3", doc="FE material: density")
+    cp: float | None = positive("m/s", doc="BE soil: compressional wave speed")
+    cs: float | None = positive("m/s", doc="BE soil: shear wave speed")
+    rho: float | None = positive("kg/m^3", doc="BE soil: density")
+    loss_factor: float = key(required=True, low=0.0, high=2.0, doc="loss factor (a BE soil's > 0)")
+
+
+@dataclass(frozen=True, kw_only=True)
 class GroundSpec:
     """Ground: a model on the layers of a preset or of ``layers``."""
 
     model: str = choice(GROUND_MODELS, default="layered", doc="'layered': the axisymmetric layered "
                         "half-space; 'bem25d': the same layers meshed by 2.5D boundary elements "
-                        "(much slower: a check of the layered model)")
-    preset: str | None = key("str", doc="a ground preset (railvib.ground.preset_names())")
+                        "(much slower: a check of the layered model); 'febe25d': a tunnel, 2.5D "
+                        "finite elements of its lining coupled to 2.5D boundary elements of the "
+                        "ground (railvib.ground.febe25d); the sleeper forces load the tunnel invert "
+                        "as point forces at each sleeper's x")
+    preset: str | None = key("str", doc="a ground preset (railvib.ground.preset_names()); with "
+                             "model = 'febe25d' a tunnel preset ('pip_tunnel', 'convurt_tunnel')")
     upper_layer_thickness: float | None = positive("m", doc="only for the 'london_clay' preset")
-    element_length: float | None = positive("m", doc="2.5D BE element length (model = 'bem25d')",
+    element_length: float | None = positive("m", doc="2.5D BE element length of the surface (model = "
+                                            "'bem25d' or 'febe25d')",
                                             default_text="the mesh rule at the top edge of the "
                                             "analysis.fmax band")
-    width: float | None = positive("m", doc="2.5D BE meshed surface width (model = 'bem25d')",
-                                   default_text="2 (farthest receiver + BEM_WIDTH_MARGIN)")
+    width: float | None = positive("m", doc="2.5D BE meshed surface width (model = 'bem25d' or "
+                                   "'febe25d')", default_text="2 (farthest receiver + BEM_WIDTH_MARGIN), "
+                                   "for a tunnel at least 2 depth")
     layers: tuple[LayerSpec, ...] | None = table(LayerSpec, "the layers from the top, the last the "
                                                  "half-space (or give preset)", many=True)
+    # --- the FE-BE tunnel (model = "febe25d"): a tunnel preset and its parameters ---
+    ground: str | None = choice(TUNNEL_GROUNDS, doc="model = 'febe25d': the tunnel under a free "
+                                "surface; 'full_space' is refused in scenarios (their receivers are on "
+                                "the surface)", default_text="'half_space'")
+    depth: float | None = positive("m", doc="model = 'febe25d': depth of the tunnel axis below the "
+                                   "surface", default_text="the tunnel preset's (pip_tunnel 20 m, "
+                                   "convurt_tunnel 28 m)")
+    n_around: int | None = key("int", low=24, doc="model = 'febe25d': quadratic elements around the "
+                               "lining (its outer surface is the FE-BE interface)",
+                               default_text="the tunnel preset's (pip_tunnel 48, convurt_tunnel 32)")
+    wall_thickness: float | None = positive("m", doc="preset = 'convurt_tunnel': the lining's "
+                                            "(equivalent) wall thickness, inwards from the external "
+                                            "radius 1.953 m", default_text="0.022 m (cast iron)")
+    wall_density: float | None = positive("kg/m^3", doc="preset = 'convurt_tunnel': the density "
+                                          "of the (equivalent) wall", default_text="7200 kg/m^3")
+    invert_height: float | None = nonneg("m", doc="preset = 'convurt_tunnel': height of the concrete "
+                                         "invert's flat top above the lowest point of the lining's "
+                                         "inner surface (the nearest lining node's is used; 0: no "
+                                         "invert); the load point is the centre of its top",
+                                         default_text="0.5 m (assumed: the thesis gives no dimension)")
+    mesh: str | None = key("str", doc="model = 'febe25d': a gmsh .msh file of the section instead of "
+                           "a tunnel preset (railvib.ground.mesh_io.read_msh: quadratic elements, file y "
+                           "upwards), relative to the scenario file; its physical groups named in "
+                           "[[ground.regions]]")
+    load: tuple[float, ...] | None = key("numbers", unit="m", doc="mesh: the load point [y, z] of the "
+                                         "section (an FE node; z downwards, in the file's frame)",
+                                         default_text="the file's point group 'load'")
+    regions: tuple[RegionSpec, ...] | None = table(RegionSpec, "mesh: the materials and soils of the "
+                                                   "mesh file's physical groups", many=True)
+    section_frequency: float | None = positive("Hz", doc="model = 'febe25d': the frequency of the "
+                                               "report's deformed section", default_text="40 Hz, or "
+                                               "analysis.fmax if lower")
+    section_wavenumber: float | None = key(unit="rad/m", doc="model = 'febe25d': the track wavenumber "
+                                           "of the report's deformed section (0: the section moves "
+                                           "alike all along the track)", default_text="0")
+    frequency_step: float | None = nonneg("Hz", doc="step of the frequency grid on which the ground "
+                                          "is evaluated and interpolated to the force spectra "
+                                          "(railvib.hybrid.ground_frequency_grid; 0: every frequency); "
+                                          "a coarse step makes an FE-BE tunnel affordable",
+                                          default_text="automatic (the phase rule of "
+                                          "railvib.hybrid.ground_frequency_grid)")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -562,7 +632,11 @@ class Scenario:
         GroundSpec, "the ground: the layers of a preset or of layers, and the model that gives "
         "its mobilities, 'layered' (the axisymmetric layered half-space) or 'bem25d' (2.5D boundary "
         "elements: the flat surface and one line per layer interface; much slower, a check of the "
-        "layered model)", required=True)
+        "layered model); or a tunnel, model = 'febe25d' with a tunnel preset and its parameters (2.5D "
+        "finite elements of the lining coupled to 2.5D boundary elements of the soil; the sleeper "
+        "forces load the tunnel invert as point forces at each sleeper's x: how the track sits on the "
+        "invert is not modelled; receivers on the surface, y from the point above the tunnel axis)",
+        required=True)
     receivers: tuple[ReceiverSpec, ...] = section(
         ReceiverSpec, "surface receivers: receivers = {distances = [...], x = ...} or a list of "
         "points [[receivers]]; on an axisymmetric ground a receiver on the centre line (y = 0) "
@@ -611,4 +685,5 @@ ROUGHNESS_FIELDS = fields_of(RoughnessSpec)
 GROUND_FIELDS, GROUND_TABLES = fields_of(GroundSpec), tables_of(GroundSpec)
 LAYER_FIELDS, RECEIVER_POINT_FIELDS = fields_of(LayerSpec), fields_of(ReceiverSpec)
 RECEIVER_GRID_FIELDS = fields_of(ReceiverGridSpec)
+REGION_FIELDS = fields_of(RegionSpec)
 ANALYSIS_FIELDS, OUTPUT_FIELDS = fields_of(AnalysisSpec), fields_of(OutputSpec)
