@@ -20,6 +20,7 @@ __all__ = [
     "interpolated_rank1_sum",
     "lagrange_interpolate_rows",
     "Fe25dModel",
+    "febe25d_system_matrix",
 ]
 
 __version__: str
@@ -128,3 +129,19 @@ class Fe25dModel:
     ) -> tuple[list[npt.NDArray[np.complex128]], dict[str, float]]: ...
     def omega_squared(self, wavenumbers: list[float]) -> list[npt.NDArray[np.complex128]]: ...
     def wavenumbers(self, frequencies: list[float]) -> list[npt.NDArray[np.complex128]]: ...
+
+def febe25d_system_matrix(
+    fe: Fe25dModel,
+    nodes: npt.NDArray[np.float64],
+    elements: npt.NDArray[np.int64],
+    domains: list,
+    bc_ca: npt.NDArray[np.complex128],
+    bc_cb: npt.NDArray[np.complex128],
+    truncated_ends: list[tuple[int, int]],
+    interface: list[tuple[int, int]],
+    loads: list[tuple[int, int]],
+    frequency: float,
+    wavenumber: float,
+    edge_wavenumber: tuple[float, float] | None = None,
+    repeats: int = 3,
+) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128], float, float]: ...

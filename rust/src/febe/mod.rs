@@ -331,19 +331,31 @@ impl<'a> Coupled<'a> {
         self.u_col[self.interface[p / 3].1][p % 3]
     }
 
+    /// The FE loads as (load index, FE equation).
+    fn fe_loads(&self) -> Vec<(usize, usize)> {
+        (self.loads.iter().enumerate())
+            .filter_map(|(l, ld)| match *ld {
+                Load::Fe { node, component } => self.fe.dof_of(node, component).map(|eq| (l, eq)),
+                Load::Be { .. } => None,
+            })
+            .collect()
+    }
+
+    /// The dense system `A x = B` of one (omega, k) pair, as [`Self::solve_pair`]
+    /// factorises it (benchmarks of the dense solvers on the real matrix).
+    pub fn system(&self, omega: f64, kx: f64, k_edge: Option<C64>) -> Result<(Mat<C64>, Mat<C64>)> {
+        let blocks = self.be.domain_matrices(omega, kx, k_edge);
+        let (s_c, f_c, _) = self.cond.condense(self.fe, omega, kx, &self.fe_loads(), self.loads.len())?;
+        Ok(self.fill(&blocks, &s_c, &f_c))
+    }
+
     /// Solve one (omega, k): displacements [output][component][load].
     pub fn solve_pair(&self, omega: f64, kx: f64, k_edge: Option<C64>, timing: &mut Timing) -> Result<Vec<C64>> {
         let t0 = Instant::now();
         let blocks = self.be.domain_matrices(omega, kx, k_edge);
         let t1 = Instant::now();
         let nl = self.loads.len();
-        let fe_loads: Vec<(usize, usize)> = (self.loads.iter().enumerate())
-            .filter_map(|(l, ld)| match *ld {
-                Load::Fe { node, component } => self.fe.dof_of(node, component).map(|eq| (l, eq)),
-                Load::Be { .. } => None,
-            })
-            .collect();
-        let (s_c, f_c, x_r) = self.cond.condense(self.fe, omega, kx, &fe_loads, nl)?;
+        let (s_c, f_c, x_r) = self.cond.condense(self.fe, omega, kx, &self.fe_loads(), nl)?;
         let t2 = Instant::now();
         let (a, mut rhs) = self.fill(&blocks, &s_c, &f_c);
         let t3 = Instant::now();

@@ -21,6 +21,7 @@ mod extract;
 pub mod timedomain;
 #[cfg(feature = "bem")] mod bem;
 #[cfg(feature = "bem")] mod febe;
+#[cfg(feature = "bem")] mod febe_matrix;
 mod fe25d;
 mod coupling;
 
@@ -224,6 +225,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<timedomain::TimeDomainSimulation>()?;
     #[cfg(feature = "bem")] bem::register(m)?;
     #[cfg(feature = "bem")] febe::register(m)?;
+    #[cfg(feature = "bem")] febe_matrix::register(m)?;
     fe25d::register(m)?;
     coupling::register(m)?;
     Ok(())

@@ -1,0 +1,89 @@
+//! The assembled dense FE-BE system of one (frequency, wavenumber) pair, for
+//! the benchmark of the dense solvers (`benches/bench_febe25d.py`: faer's LU
+//! against LAPACK on the same matrix).
+
+use numpy::ndarray::Array2;
+use numpy::{Complex64, IntoPyArray, PyArray2, PyReadonlyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use super::bem::{problem_from_args, DomainArg};
+use super::fe25d::PyFe25dModel;
+use crate::febe::{Coupled, Load};
+
+/// The dense system `A x = B` of the FE section `fe` coupled to the BE mesh
+/// at one frequency (Hz) and wavenumber (rad/m), with unit loads at FE nodes
+/// `loads` = [(node, component)] (`edge_wavenumber`: (re, im) of the edge
+/// elements' wavenumber, rad/m, or None), and the time of faer's LU with partial
+/// pivoting and solve of it as the solver runs it (sequential), best of
+/// `repeats`: `(A, B, wall seconds, CPU seconds of the thread)` (the CPU
+/// time leaves out the time the thread waited on a shared machine).
+#[pyfunction]
+#[pyo3(signature = (fe, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3))]
+#[allow(clippy::too_many_arguments)]
+fn febe25d_system_matrix<'py>(
+    py: Python<'py>,
+    fe: PyRef<'py, PyFe25dModel>,
+    nodes: PyReadonlyArray2<'py, f64>,
+    elements: PyReadonlyArray2<'py, i64>,
+    domains: Vec<DomainArg<'py>>,
+    bc_ca: PyReadonlyArray2<'py, Complex64>,
+    bc_cb: PyReadonlyArray2<'py, Complex64>,
+    truncated_ends: Vec<(i64, i64)>,
+    interface: Vec<(i64, i64)>,
+    loads: Vec<(i64, i64)>,
+    frequency: f64,
+    wavenumber: f64,
+    edge_wavenumber: Option<(f64, f64)>,
+    repeats: i64,
+) -> PyResult<(Bound<'py, PyArray2<Complex64>>, Bound<'py, PyArray2<Complex64>>, f64, f64)> {
+    super::guarded("febe25d_system_matrix", || {
+        if !(frequency.is_finite() && frequency > 0.0) {
+            return Err(PyValueError::new_err(format!("frequency = {frequency}: must be finite and > 0 Hz")));
+        }
+        if !wavenumber.is_finite() {
+            return Err(PyValueError::new_err(format!("wavenumber = {wavenumber}: must be finite (rad/m)")));
+        }
+        if !(1..=100).contains(&repeats) {
+            return Err(PyValueError::new_err(format!("repeats = {repeats}: must be an integer in [1, 100]")));
+        }
+        let index = |name: String, v: i64| usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v}: must be >= 0")));
+        let interface = (interface.iter().enumerate())
+            .map(|(p, &(a, b))| Ok((index(format!("interface[{p}] FE node"), a)?, index(format!("interface[{p}] BE node"), b)?)))
+            .collect::<PyResult<Vec<_>>>()?;
+        let loads = (loads.iter().enumerate())
+            .map(|(l, &(n, c))| Ok(Load::Fe { node: index(format!("loads[{l}] node"), n)?, component: index(format!("loads[{l}] component"), c)? }))
+            .collect::<PyResult<Vec<_>>>()?;
+        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, Vec::new(), Vec::new())?;
+        let omega = 2.0 * std::f64::consts::PI * frequency;
+        let fe_model = &fe.model;
+        let (a, b, wall, cpu) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+            let model = Coupled::new(fe_model, problem, &interface, &loads, &[])?;
+            let (a, b) = model.system(omega, wavenumber, edge_wavenumber.map(|(re, im)| Complex64::new(re, im)))?;
+            let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
+            for _ in 0..repeats {
+                let (a1, mut x) = (a.clone(), b.clone());
+                let (t0, c0) = (std::time::Instant::now(), thread_cpu_seconds());
+                crate::bem::solver::lu_solve(a1, x.as_mut())?;
+                cpu = cpu.min(thread_cpu_seconds() - c0);
+                wall = wall.min(t0.elapsed().as_secs_f64());
+            }
+            Ok((a, b, wall, cpu))
+        })?;
+        let to_numpy = |m: &faer::Mat<Complex64>| Array2::from_shape_fn((m.nrows(), m.ncols()), |(i, j)| m[(i, j)]).into_pyarray(py);
+        Ok((to_numpy(&a), to_numpy(&b), wall, cpu))
+    })
+}
+
+/// CPU time of the calling thread, s.
+fn thread_cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime only writes the timespec it is given.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(febe25d_system_matrix, m)?)?;
+    Ok(())
+}
