@@ -11,7 +11,14 @@ and extrapolated linearly in the number of (f, k) pairs.  The LU speed of faer
 (sequential) is compared with numpy's LAPACK zgesv on a matrix of the same size
 in the same run, with LAPACK's default threads and with one thread (best of 5).  Output: JSON on stdout (and to the path given as argv[1]).
 
-Run: PYTHONPATH=... python3 benches/bench_bem25d.py [out.json]
+The machine may be shared: each case also reports the process CPU time of
+its subset (all threads) and the load average (`os.getloadavg`) before and
+after, and the extrapolation from the CPU time to 2 cores
+(`extrapolated_full_cpu_s_on_2_cores`, the wall time an unloaded 2-core
+machine would take).
+
+Run: PYTHONPATH=... python3 benches/bench_bem25d.py [out.json] [halfspace]
+("halfspace": the half-space case only)
 """
 
 from __future__ import annotations
@@ -68,9 +75,13 @@ def run_case(name, model, f_all, k_all, f_step, k_step):
     f_sub = f_all[::f_step]
     k_pos = k_all[k_all >= 0]
     k_sub = k_pos[::k_step]
+    load_before = os.getloadavg()
+    c0 = time.process_time()
     t0 = time.perf_counter()
     _, info = model._solve(f_sub, [k_sub] * f_sub.size, model.mesh.locate([0.0, 6.0, 12.0, 24.0]), 2)
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
+    load_after = os.getloadavg()
     pairs = f_sub.size * k_sub.size
     pairs_full = f_all.size * np.unique(np.abs(k_all)).size
     n = info["system_size"]
@@ -87,6 +98,8 @@ def run_case(name, model, f_all, k_all, f_step, k_step):
         "subset": f"every {f_step}th of {f_all.size} frequencies, every {k_step}th of the "
                   f"{k_pos.size} wavenumbers k >= 0: {f_sub.size} x {k_sub.size} = {pairs} pairs",
         "subset_wall_s": wall,
+        "subset_cpu_s": cpu,
+        "load_average_1min_before_after": [load_before[0], load_after[0]],
         "per_pair_assembly_s": info["assembly_seconds"] / info["pairs"],
         # the assembly split: the element and edge integrals, and the fill of
         # the matrices from them
@@ -100,6 +113,7 @@ def run_case(name, model, f_all, k_all, f_step, k_step):
         "node_element_pairs": info["node_element_pairs"],
         "full_pairs": int(pairs_full),
         "extrapolated_full_wall_s": wall / pairs * pairs_full,
+        "extrapolated_full_cpu_s_on_2_cores": cpu / pairs * pairs_full / 2.0,
         "threads": os.cpu_count(),
         "lu_faer_s": t_lu_faer,
         "lu_lapack_zgesv_s": t_lu_lapack,
@@ -119,13 +133,13 @@ def main():
     two = ground("two_layer")
     hs = bem25d.halfspace(soft.layers[0], element_length=0.6, width=48.0)
     tl = bem25d.layered(two, element_length=0.6, width=48.0)
+    cases = [run_case("halfspace_161_nodes", hs, f_all, k_all, 8, 8)]
+    if "halfspace" not in sys.argv[2:]:
+        cases.append(run_case("two_layer_322_nodes_shared_interface", tl, f_all, k_all, 8, 8))
     out = {
         "numpy_threads_note": "lu_lapack_*: numpy's LAPACK with its default threads; "
                               "lu_lapack_single_thread_*: one thread, as faer's LU (sequential, one pair per core)",
-        "cases": [
-            run_case("halfspace_161_nodes", hs, f_all, k_all, 8, 8),
-            run_case("two_layer_322_nodes_shared_interface", tl, f_all, k_all, 8, 8),
-        ],
+        "cases": cases,
     }
     text = json.dumps(out, indent=2)
     print(text)
