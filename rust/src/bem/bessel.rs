@@ -33,10 +33,18 @@ pub fn k01(z: C64) -> (C64, C64) {
 pub const ASYMPTOTIC_FROM: f64 = 12.0;
 
 /// (K0(z), Q1(z) = z K1(z) - 1), the second without cancellation for small |z|.
+///
+/// The ascending series serves here also `2 < |z| <= 7` near the imaginary
+/// axis (`Re z <= 2`), where the continued fraction needs 50-150 steps: the
+/// series terms grow to ~I0(|z|) while |K0| ~ sqrt(pi / 2|z|) exp(-Re z), so
+/// the cancellation costs a factor ~exp(|z| + Re z) / pi <= 2.6e3 of the
+/// rounding (relative error <= 4e-13, see `bem_bessel_k0_q1_series_range`).
+/// That is the regime of the propagating waves (k_x below the shear and
+/// compression wavenumbers), where nu r lies near the imaginary axis.
 #[inline]
 pub fn k0_q1(z: C64) -> (C64, C64) {
     let m = z.norm();
-    if m <= 2.0 {
+    if m <= 2.0 || (m <= SERIES_MAX_NEAR_IMAGINARY && z.re <= SERIES_MAX_REAL_PART) {
         let (k0, _, q1) = series_q(z);
         (k0, q1)
     } else {
@@ -44,6 +52,10 @@ pub fn k0_q1(z: C64) -> (C64, C64) {
         (k0, z * k1 - 1.0)
     }
 }
+
+/// The extended range of the ascending series in [`k0_q1`]: |z| and Re z.
+const SERIES_MAX_NEAR_IMAGINARY: f64 = 7.0;
+const SERIES_MAX_REAL_PART: f64 = 2.0;
 
 /// (K0, K1, K2, K3) of z by upward recurrence `K_{n+1} = K_{n-1} + 2n/z K_n`.
 #[inline]
@@ -180,6 +192,39 @@ mod tests {
             assert!(e0 < tol && e1 < tol, "z = {z}: K0 err {e0:.3e}, K1 err {e1:.3e} ({k0} {k1})");
         }
         println!("worst relative error of K0, K1 vs scipy: {worst:.3e}");
+    }
+
+    #[test]
+    fn bem_bessel_k0_q1_series_range() {
+        // k0_q1 against the scipy table, and over the extended series range
+        // (2 < |z| <= 7, Re z <= 2) against the continued fraction / Hankel
+        // expansion of k01 (both ~1e-14 against scipy), relative errors.
+        let mut worst: f64 = 0.0;
+        for &(zr, zi, k0r, k0i, k1r, k1i) in TABLE {
+            let z = C64::new(zr, zi);
+            let (k0, q1) = k0_q1(z);
+            let k1 = C64::new(k1r, k1i);
+            let e0 = (k0 - C64::new(k0r, k0i)).norm() / C64::new(k0r, k0i).norm();
+            let e1 = (q1 - (z * k1 - 1.0)).norm() / (z * k1).norm();
+            let tol = if z.norm() >= ASYMPTOTIC_FROM && z.norm() < 17.0 { 1e-10 } else { 1e-12 };
+            assert!(e0 < tol && e1 < tol, "z = {z}: K0 err {e0:.3e}, Q1 err {e1:.3e}");
+        }
+        for i in 0..=50 {
+            let m = 2.0 + 5.0 * i as f64 / 50.0;
+            for j in 0..=60 {
+                let z = C64::from_polar(m, 0.5 * std::f64::consts::PI * j as f64 / 60.0);
+                if z.re > 2.0 {
+                    continue;
+                }
+                let (k0, q1) = k0_q1(z);
+                let (r0, r1) = if m < ASYMPTOTIC_FROM { steed(z) } else { asymptotic(z) };
+                let e0 = (k0 - r0).norm() / r0.norm();
+                let e1 = (q1 - (z * r1 - 1.0)).norm() / (z * r1).norm();
+                worst = worst.max(e0).max(e1);
+                assert!(e0 < 5e-13 && e1 < 5e-13, "z = {z}: K0 err {e0:.3e}, Q1 err {e1:.3e}");
+            }
+        }
+        println!("k0_q1 by the series for 2 < |z| <= 7, Re z <= 2: worst relative error {worst:.2e}");
     }
 
     #[test]
