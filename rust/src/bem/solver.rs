@@ -54,6 +54,14 @@
 //! parities are filled directly in reduced form (the equations and unknowns
 //! at y >= 0), from the integrals of those rows only; of each pair of
 //! mirror-image edge elements one is integrated and the other reflected.
+//!
+//! Every kernel term carries `exp(-Re(nu) r)`, `nu = sqrt(k_x^2 - k_{p,s}^2)`;
+//! the element integrals and edge segments beyond `Re(nu) r = 50` (below
+//! ~1e-17 of the near field) are dropped, which removes most of the work
+//! where k_x exceeds the soil's wavenumbers (most of a wavenumber grid at low
+//! frequencies), and the fill skips them.  The assembled matrices agree with
+//! the full integration to ~1e-9 (relative Frobenius norm; test
+//! `bem_fast_assembly_matches_the_reference_integration`).
 
 use super::green::{Kernel, Material, M3, Z3};
 use super::quad::gauss_legendre;
@@ -69,10 +77,31 @@ use std::time::Instant;
 /// The raw per-domain H and G blocks (for the FE-BE coupling).
 pub mod blocks;
 mod setup;
+#[cfg(test)]
+mod assembly_tests;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// |y| below which a node lies on the mirror axis y = 0, m
 const AXIS_TOL: f64 = 1e-9;
+/// The decay exponent beyond which an integral is dropped: every kernel term
+/// carries exp(-Re(nu) r) (K_n(nu r), Re nu > 0 for both waves), so beyond
+/// `Re(nu) r = 50` it is below exp(-50) ~ 2e-22 of its near-field size (the
+/// polynomial factors in nu r and k_x / k_s stay below ~1e5 there): zero in
+/// double precision.  This removes most of the work where k_x exceeds the
+/// wavenumbers of the soil (evanescent fields, most of a wavenumber grid at
+/// low frequencies).
+const NEGLIGIBLE_DECAY: f64 = 50.0;
+
+/// The distance beyond which the kernel `ker` is negligible (see
+/// [`NEGLIGIBLE_DECAY`]), m; infinite without decay.
+fn negligible_distance(ker: &Kernel) -> f64 {
+    let decay = ker.nu_s.re.min(ker.nu_p.re);
+    if decay > 0.0 {
+        NEGLIGIBLE_DECAY / decay
+    } else {
+        f64::INFINITY
+    }
+}
 
 /// Boundary condition of one node component: `ca u + cb t = load`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -156,6 +185,10 @@ struct Rules {
     sing: (Vec<f64>, Vec<f64>),     // graded rule on [0,1]: (u^3 nodes, weights incl. jacobian 3u^2)
     seg: (Vec<f64>, Vec<f64>),      // 4 points on [0,1]
     tail: (Vec<f64>, Vec<f64>),     // 8 points on [0,1]
+    /// the tail panels of the edge integrals, in periods of the fastest oscillation
+    tail_panel_periods: f64,
+    /// drop the integrals beyond the negligible distance ([`NEGLIGIBLE_DECAY`])
+    drop_negligible: bool,
 }
 
 fn unit_rule(n: usize) -> (Vec<f64>, Vec<f64>) {
@@ -172,6 +205,8 @@ impl Rules {
             sing,
             seg: unit_rule(4),
             tail: unit_rule(8),
+            tail_panel_periods: 1.0,
+            drop_negligible: true,
         }
     }
 }
@@ -257,6 +292,9 @@ struct PairIntegrals {
     half: bool,
     /// per domain: the distinct element integrals (index: `uid`)
     elements: Vec<Vec<[[M3; 3]; 2]>>,
+    /// per domain and distinct integral: dropped as negligible (zero; the
+    /// fill skips it)
+    dropped: Vec<Vec<bool>>,
     /// edge elements: (domain, local index of the edge node, first row of the
     /// collocation node, U, T)
     edges: Vec<(usize, usize, usize, M3, M3)>,
@@ -426,6 +464,20 @@ impl Model {
         (distinct, pairs)
     }
 
+    /// Whether every point of element e lies farther than `r` from p: its
+    /// nodes are farther than `r` plus half the element's chord (a point of
+    /// the quadratic element lies within that of one of its nodes).
+    fn element_beyond(&self, p: [f64; 2], e: usize, r: f64) -> bool {
+        if !r.is_finite() {
+            return false;
+        }
+        let pr = &self.problem;
+        let x = pr.elements[e].map(|n| pr.nodes[n]);
+        let d = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        let dmin = d(x[0], p).min(d(x[1], p)).min(d(x[2], p));
+        dmin - 0.5 * (d(x[0], x[1]) + d(x[1], x[2])) > r
+    }
+
     /// Integrals over element e (nodes x, flip) for collocation point p:
     /// [U int N_k J, T int N_k J] for k = 0..3.
     ///
@@ -569,6 +621,13 @@ impl Model {
         }
         let decay = ker.nu_s.re.min(ker.nu_p.re) + (-kappa.im);
         let osc = kappa.norm() + ker.nu_s.norm().max(ker.nu_p.norm());
+        let r_cut = if self.rules.drop_negligible { negligible_distance(ker) } else { f64::INFINITY };
+        // the least distance from the collocation node to the edge points
+        // sigma in [a, b] (the group's line is at the perpendicular offset hp)
+        let beyond = |a: f64, b: f64, hp: [f64; 2]| {
+            let along = if a <= 0.0 && b >= 0.0 { 0.0 } else { a.abs().min(b.abs()) };
+            (along * along + hp[0] * hp[0] + hp[1] * hp[1]).sqrt() > r_cut
+        };
         for g in &edge.groups {
             let m = g.nodes.len();
             let mut acc_u = Z3;
@@ -579,8 +638,11 @@ impl Model {
             // tail
             // the tail integrand varies on the scales 1/osc (oscillation) and 1/decay
             let span = if decay > 0.0 { 16.0 / decay } else { 1e4 * edge.typical_length };
-            let panel = (std::f64::consts::PI / osc).min(span / 8.0).max(1e-3 * edge.typical_length);
-            let npan = ((span / panel).ceil() as usize).clamp(1, 40000);
+            // 8 Gauss points per period of the fastest oscillation (osc bounds
+            // the sum of the kernel's and the edge wave's wavenumbers): ~1e-10
+            // relative per panel, below the truncation exp(-16) of the span
+            let panel = (self.rules.tail_panel_periods * 2.0 * std::f64::consts::PI / osc).min(span / 8.0).max(1e-3 * edge.typical_length);
+            let npan = if beyond(tail0, f64::INFINITY, g.hp) { 0 } else { ((span / panel).ceil() as usize).clamp(1, 40000) };
             let (tu, tw) = &self.rules.tail;
             for pnl in 0..npan {
                 let a0 = tail0 + pnl as f64 * panel;
@@ -619,7 +681,7 @@ impl Model {
                 }
                 if g.singular && idx == 0 && da.abs() < 1e-9 * edge.typical_length {
                     self.singular_edge_segment(&ev, kappa, l, &loga, &t0e, &mut acc_u, &mut acc_t);
-                } else if l > 0.0 {
+                } else if l > 0.0 && !beyond(da, db, g.hp) {
                     let (su, sw) = &self.rules.seg;
                     for q in 0..su.len() {
                         let sig = da + l * su[q];
@@ -687,11 +749,19 @@ impl Model {
     fn integrals(&self, omega: f64, kx: f64, k_edge: Option<C64>, half: bool) -> PairIntegrals {
         let pr = &self.problem;
         let mut elements = Vec::with_capacity(pr.domains.len());
+        let mut dropped = Vec::with_capacity(pr.domains.len());
         let mut edges = Vec::new();
         for (d, dom) in pr.domains.iter().enumerate() {
             let ker = Kernel::new(&dom.material, omega, -kx);
             let n_int = if half { self.reps_half[d] } else { self.reps[d].len() };
-            elements.push(self.reps[d][..n_int].iter().map(|&(i, e, flip)| self.element_integrals(&ker, pr.nodes[i], e, flip)).collect());
+            let r_cut = if self.rules.drop_negligible { negligible_distance(&ker) } else { f64::INFINITY };
+            let drop: Vec<bool> = self.reps[d][..n_int].iter().map(|&(i, e, _)| self.element_beyond(pr.nodes[i], e, r_cut)).collect();
+            elements.push(
+                (self.reps[d][..n_int].iter().zip(&drop))
+                    .map(|(&(i, e, flip), &skip)| if skip { [[Z3; 3]; 2] } else { self.element_integrals(&ker, pr.nodes[i], e, flip) })
+                    .collect(),
+            );
+            dropped.push(drop);
             if let Some(ke) = k_edge {
                 let kappa = -C64::new(0.0, 1.0) * (C64::new(kx * kx, 0.0) - ke * ke).sqrt();
                 for (ie, edge) in self.edges.iter().enumerate().filter(|(_, e)| e.domain == d) {
@@ -723,7 +793,7 @@ impl Model {
                 }
             }
         }
-        PairIntegrals { half, elements, edges }
+        PairIntegrals { half, elements, dropped, edges }
     }
 
     /// Fill A x = B in `lay` from the integrals: per collocation node the free
@@ -749,6 +819,9 @@ impl Model {
                 }
                 let ids = &self.uid[d][ii * ne_d..(ii + 1) * ne_d];
                 for (&id, nodes) in ids.iter().zip(&fill.elem_nodes) {
+                    if ints.dropped[d][id as usize] {
+                        continue;
+                    }
                     let it = &ints.elements[d][id as usize];
                     for k in 0..3 {
                         scatter(&mut a, &mut bm, lay, &rows, &fill.targets[nodes[k]], &it[1][k], &it[0][k]);
