@@ -50,6 +50,9 @@ use faer::{Conj, Mat};
 use num_complex::Complex64 as C64;
 use std::time::Instant;
 
+#[cfg(test)]
+mod tests;
+
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 
 /// A unit point force (1 N at x = 0, flat in k) at a node.
