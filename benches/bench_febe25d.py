@@ -83,14 +83,11 @@ def solve_subset(model, f_sub, k_sub):
 
 
 def system_matrix(model, f, k):
-    ms, bc = model.mesh, model.boundary_conditions
-    doms = [(m.cp, m.cs, m.rho, m.loss_factor, [int(i) for i in idx], [bool(b) for b in fl])
-            for m, (idx, fl) in zip(model.materials, ms.domains)]
+    from railvib.ground.bem25d import core_mesh
     ke = model._edge_wavenumbers(np.array([f]))
     edge = None if ke is None else (float(ke[0].real), float(ke[0].imag))
     return _core.febe25d_system_matrix(
-        model.section.core, np.ascontiguousarray(ms.nodes), np.ascontiguousarray(ms.elements), doms,
-        np.ascontiguousarray(bc.ca), np.ascontiguousarray(bc.cb), list(ms.truncated_ends),
+        model.section.core, core_mesh(model.mesh, model.materials, model.boundary_conditions),
         list(model.interface), [(model.load_node, 2)], f, k, edge, 3)
 
 

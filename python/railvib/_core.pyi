@@ -122,12 +122,7 @@ class Fe25dModel:
 
 def febe25d_system_matrix(
     fe: Fe25dModel,
-    nodes: npt.NDArray[np.float64],
-    elements: npt.NDArray[np.int64],
-    domains: list,
-    bc_ca: npt.NDArray[np.complex128],
-    bc_cb: npt.NDArray[np.complex128],
-    truncated_ends: list[tuple[int, int]],
+    mesh: dict[str, Any],
     interface: list[tuple[int, int]],
     loads: list[tuple[int, int]],
     frequency: float,

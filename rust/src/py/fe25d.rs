@@ -18,7 +18,7 @@ type SpringArg = (i64, i64, f64, f64, f64, f64);
 
 /// The (node, component) pairs `pairs` of argument `name`, each index checked
 /// (nodes against `n_nodes`, components 0 x, 1 y, 2 z).
-fn node_components(name: &str, pairs: &[(i64, i64)], n_nodes: usize) -> PyResult<Vec<(usize, usize)>> {
+pub(crate) fn node_components(name: &str, pairs: &[(i64, i64)], n_nodes: usize) -> PyResult<Vec<(usize, usize)>> {
     (pairs.iter().enumerate())
         .map(|(i, &(n, c))| Ok((index(&format!("{name}[{i}] node"), n, n_nodes, "node")?, index(&format!("{name}[{i}] component"), c, 3, "component (0 x, 1 y, 2 z)")?)))
         .collect()

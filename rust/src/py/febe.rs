@@ -32,9 +32,7 @@ fn febe25d_solve<'py>(
     super::guarded("febe25d_solve", || {
         let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, Vec::new(), Vec::new())?;
         let (n_fe, n_be, n_el, n_dom) = (fe.model.n_nodes(), problem.nodes.len(), problem.elements.len(), problem.domains.len());
-        let interface = (interface.iter().enumerate())
-            .map(|(p, &(a, b))| Ok((index(&format!("interface[{p}] FE node"), a, n_fe, "node")?, index(&format!("interface[{p}] BE node"), b, n_be, "node")?)))
-            .collect::<PyResult<Vec<_>>>()?;
+        let interface = interface_pairs(&interface, n_fe, n_be)?;
         let loads = (loads.iter().enumerate())
             .map(|(l, (kind, n, c))| {
                 let n_nodes = if kind == "be" { n_be } else { n_fe };
@@ -78,6 +76,13 @@ fn febe25d_solve<'py>(
         let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
         Ok((arrays, info))
     })
+}
+
+/// The (FE node, BE node) pairs of the FE-BE interface, each index checked.
+pub(crate) fn interface_pairs(interface: &[(i64, i64)], n_fe: usize, n_be: usize) -> PyResult<Vec<(usize, usize)>> {
+    (interface.iter().enumerate())
+        .map(|(p, &(a, b))| Ok((index(&format!("interface[{p}] FE node"), a, n_fe, "node")?, index(&format!("interface[{p}] BE node"), b, n_be, "node")?)))
+        .collect()
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

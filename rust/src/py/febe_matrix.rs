@@ -3,33 +3,31 @@
 //! against LAPACK on the same matrix).
 
 use numpy::ndarray::Array2;
-use numpy::{Complex64, IntoPyArray, PyArray2, PyReadonlyArray2};
+use numpy::{Complex64, IntoPyArray, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
-use super::bem::{problem_from_args, DomainArg};
-use super::fe25d::PyFe25dModel;
+use super::bem::problem_from_args;
+use super::extract;
+use super::fe25d::{node_components, PyFe25dModel};
+use super::febe::interface_pairs;
 use crate::febe::{Coupled, Load};
 
 /// The dense system `A x = B` of the FE section `fe` coupled to the BE mesh
-/// at one frequency (Hz) and wavenumber (rad/m), with unit loads at FE nodes
+/// `mesh` (the dict of `bem25d_solve`) at one frequency (Hz) and wavenumber (rad/m), with unit loads at FE nodes
 /// `loads` = [(node, component)] (`edge_wavenumber`: (re, im) of the edge
 /// elements' wavenumber, rad/m, or None), and the time of faer's LU with partial
 /// pivoting and solve of it as the solver runs it (sequential), best of
 /// `repeats`: `(A, B, wall seconds, CPU seconds of the thread)` (the CPU
 /// time leaves out the time the thread waited on a shared machine).
 #[pyfunction]
-#[pyo3(signature = (fe, nodes, elements, domains, bc_ca, bc_cb, truncated_ends, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3))]
+#[pyo3(signature = (fe, mesh, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3))]
 #[allow(clippy::too_many_arguments)]
 fn febe25d_system_matrix<'py>(
     py: Python<'py>,
     fe: PyRef<'py, PyFe25dModel>,
-    nodes: PyReadonlyArray2<'py, f64>,
-    elements: PyReadonlyArray2<'py, i64>,
-    domains: Vec<DomainArg<'py>>,
-    bc_ca: PyReadonlyArray2<'py, Complex64>,
-    bc_cb: PyReadonlyArray2<'py, Complex64>,
-    truncated_ends: Vec<(i64, i64)>,
+    mesh: Bound<'py, PyDict>,
     interface: Vec<(i64, i64)>,
     loads: Vec<(i64, i64)>,
     frequency: f64,
@@ -47,14 +45,10 @@ fn febe25d_system_matrix<'py>(
         if !(1..=100).contains(&repeats) {
             return Err(PyValueError::new_err(format!("repeats = {repeats}: must be an integer in [1, 100]")));
         }
-        let index = |name: String, v: i64| usize::try_from(v).map_err(|_| PyValueError::new_err(format!("{name} = {v}: must be >= 0")));
-        let interface = (interface.iter().enumerate())
-            .map(|(p, &(a, b))| Ok((index(format!("interface[{p}] FE node"), a)?, index(format!("interface[{p}] BE node"), b)?)))
-            .collect::<PyResult<Vec<_>>>()?;
-        let loads = (loads.iter().enumerate())
-            .map(|(l, &(n, c))| Ok(Load::Fe { node: index(format!("loads[{l}] node"), n)?, component: index(format!("loads[{l}] component"), c)? }))
-            .collect::<PyResult<Vec<_>>>()?;
-        let problem = problem_from_args(nodes, elements, domains, bc_ca, bc_cb, truncated_ends, Vec::new(), Vec::new())?;
+        let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, Vec::new(), Vec::new())?;
+        let interface = interface_pairs(&interface, fe.model.n_nodes(), problem.nodes.len())?;
+        let loads = node_components("loads", &loads, fe.model.n_nodes())?;
+        let loads: Vec<Load> = loads.into_iter().map(|(node, component)| Load::Fe { node, component }).collect();
         let omega = 2.0 * std::f64::consts::PI * frequency;
         let fe_model = &fe.model;
         let (a, b, wall, cpu) = py.detach(move || -> Result<_, crate::error::RailvibError> {
