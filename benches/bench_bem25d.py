@@ -23,13 +23,14 @@ Run: PYTHONPATH=... python3 benches/bench_bem25d.py [out.json] [halfspace]
 
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
 import time
 
 import numpy as np
+
+from _common import emit, lu_flops  # noqa: E402  (benches/_common.py)
 
 from railvib import _core
 from railvib.ground import ground
@@ -65,10 +66,6 @@ def lapack_time_single_thread(n, repeats=5):
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     return float(res.stdout.strip())
 
-
-def lu_flops(n):
-    # complex LU: 8/3 n^3 real flops (+ 8 n^2 for the solve)
-    return 8.0 / 3.0 * n ** 3 + 8.0 * n ** 2
 
 
 def run_case(name, model, f_all, k_all, f_step, k_step):
@@ -141,11 +138,7 @@ def main():
                               "lu_lapack_single_thread_*: one thread, as faer's LU (sequential, one pair per core)",
         "cases": cases,
     }
-    text = json.dumps(out, indent=2)
-    print(text)
-    if len(sys.argv) > 1:
-        with open(sys.argv[1], "w") as fh:
-            fh.write(text)
+    emit(out)
 
 
 if __name__ == "__main__":

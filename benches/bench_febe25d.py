@@ -38,6 +38,8 @@ import time
 
 import numpy as np
 
+from _common import emit, lu_flops  # noqa: E402  (benches/_common.py)
+
 from railvib import _core
 from railvib import presets
 
@@ -126,9 +128,6 @@ def lapack_times(a, b, single_thread):
     return out
 
 
-def lu_flops(n):
-    return 8.0 / 3.0 * n ** 3 + 8.0 * n ** 2
-
 
 def run_case(name, model, f_all, k_all, f_step, k_step, matrix_pair):
     f_sub = f_all[::f_step]
@@ -191,11 +190,7 @@ def main():
             run_case("convurt_mesh_rule_200Hz", rule, f_all, k_all, 32, 64, (100.0, 1.0)),
         ],
     }
-    text = json.dumps(out, indent=2)
-    print(text)
-    if len(sys.argv) > 1:
-        with open(sys.argv[1], "w") as fh:
-            fh.write(text)
+    emit(out)
 
 
 if __name__ == "__main__":

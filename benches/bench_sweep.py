@@ -34,7 +34,6 @@ Run: PYTHONPATH=python:tests python benches/bench_sweep.py [out.json]
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -44,6 +43,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from _common import emit  # noqa: E402  (benches/_common.py)
 from sweep_study import BASE  # noqa: E402
 
 from railvib import sweep  # noqa: E402
@@ -167,8 +167,4 @@ def main() -> dict:
 
 
 if __name__ == "__main__":
-    result = main()
-    text = json.dumps(result, indent=2)
-    print(text)
-    if len(sys.argv) > 1:
-        Path(sys.argv[1]).write_text(text + "\n")
+    emit(main())
