@@ -18,6 +18,7 @@ import sys
 import tempfile
 import warnings
 from pathlib import Path
+from typing import IO, Iterator
 
 import numpy as np
 
@@ -123,23 +124,33 @@ class GroundCache:
         if path is None:
             return
         import json
-        import tempfile
 
         record = {"format": self.FORMAT, "key": key, "railvib_version": __version__,
                   "shape": list(value.shape), "dtype": value.dtype.str,
                   "sha256": hashlib.sha256(value.tobytes()).hexdigest(), "inputs": inputs or {}}
-        tmp = None
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{key}.", suffix=".tmp", dir=path.parent)
-            with os.fdopen(fd, "wb") as fh:
+            with atomic_file(path, "wb") as fh:
                 np.savez(fh, receptance=value, record=np.array(json.dumps(record)))
-            os.replace(tmp, path)
         except OSError as exc:
             _warn_cache_once(path, f"ground cache entry {path}: could not be written "
                                    f"({exc.strerror or exc}); the run goes on without it")
-            if tmp is not None:
-                with contextlib.suppress(OSError):
-                    os.unlink(tmp)
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path, mode: str) -> Iterator[IO]:
+    """A file open for writing (``mode`` "w" or "wb") that becomes ``path`` only when the
+    block ends without an error: it is written as a temporary file beside ``path`` and
+    renamed into place (readers never see half an entry); on an error it is removed and
+    the error propagates."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode, encoding=None if "b" in mode else "utf-8") as fh:
+            yield fh
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 class _BadCacheEntry(Exception):

@@ -32,10 +32,9 @@ import contextlib
 import hashlib
 import json
 import os
-import tempfile
 from pathlib import Path
 
-from railvib.cache import GroundCache, _warn_cache_once
+from railvib.cache import GroundCache, _warn_cache_once, atomic_file
 
 __all__ = ["StudyCache", "passby_key", "passby_inputs"]
 
@@ -180,27 +179,18 @@ class StudyCache(GroundCache):
             self._passbys[key] = passby
             return
         data, record = paths
-        tmps = []
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".passby-{key}.", suffix=".npz", dir=data.parent)
-            tmps.append(tmp)
-            with os.fdopen(fd, "wb") as fh:
+            # the payload first, then its record (an entry without a record is not read)
+            with atomic_file(data, "wb") as fh:
                 passby.save(fh)
             rec = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__,
-                   "size": os.path.getsize(tmp), "sha256": _file_sha256(Path(tmp)),
+                   "size": os.path.getsize(data), "sha256": _file_sha256(data),
                    "inputs": _plain(inputs or {})}
-            fd, tmp_rec = tempfile.mkstemp(prefix=f".passby-{key}.", suffix=".json", dir=data.parent)
-            tmps.append(tmp_rec)
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            with atomic_file(record, "w") as fh:
                 json.dump(rec, fh)
-            os.replace(tmp, data)
-            os.replace(tmp_rec, record)
         except OSError as exc:
             _warn_cache_once(data, f"pass-by cache entry {data}: could not be written "
                                           f"({exc.strerror or exc}); the study goes on without it")
-            for t in tmps:
-                with contextlib.suppress(OSError):
-                    os.unlink(t)
             return
         self._evict()
 
@@ -232,18 +222,12 @@ class StudyCache(GroundCache):
             return
         rec = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__,
                "sha256": _payload_sha256(result), "result": result}
-        tmp = None
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".case-{key}.", suffix=".json", dir=path.parent)
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            with atomic_file(path, "w") as fh:
                 json.dump(rec, fh)
-            os.replace(tmp, path)
         except OSError as exc:
             _warn_cache_once(path, f"case cache entry {path}: could not be written "
                                           f"({exc.strerror or exc}); the study goes on without it")
-            if tmp is not None:
-                with contextlib.suppress(OSError):
-                    os.unlink(tmp)
             return
         self._evict()
 
