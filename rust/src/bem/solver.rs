@@ -1261,7 +1261,7 @@ mod tests {
 
     /// A flat free surface from -half to half (element length h), one
     /// domain of the soft soil, truncated ends, a z load at y = 0.
-    fn wide_line(half: f64, h: f64, out_y: &[f64]) -> Problem {
+    pub(super) fn wide_line(half: f64, h: f64, out_y: &[f64]) -> Problem {
         let ne = (2.0 * half / h).round() as usize;
         let nn = 2 * ne + 1;
         let nodes: Vec<[f64; 2]> = (0..nn).map(|i| [-half + 0.5 * h * i as f64, 0.0]).collect();

@@ -7,20 +7,8 @@ use std::f64::consts::PI;
 /// The half-space of `benches/bench_bem25d.py`: 80 elements of 0.6 m over
 /// 48 m of free surface, soft soil, truncated ends, a z load at y = 0.
 fn halfspace_161() -> Problem {
-    let (ne, h) = (80usize, 0.6);
-    let nn = 2 * ne + 1;
-    let nodes: Vec<[f64; 2]> = (0..nn).map(|i| [-24.0 + 0.5 * h * i as f64, 0.0]).collect();
-    let elements: Vec<[usize; 3]> = (0..ne).map(|e| [2 * e, 2 * e + 1, 2 * e + 2]).collect();
-    let material = Material { cp: 240.0, cs: 120.0, rho: 1800.0, loss_factor: 0.1 };
-    Problem {
-        nodes,
-        elements,
-        domains: vec![DomainSpec { material, elements: (0..ne).map(|e| (e, false)).collect() }],
-        bc: vec![[Bc::FREE; 3]; nn],
-        truncated_ends: vec![(0, 0), (0, nn - 1)],
-        loads: vec![(ne, 2)],
-        outputs: vec![(40, -1.0), (50, -1.0), (60, -1.0)],
-    }
+    // outputs at the first nodes of elements 40, 50 and 60
+    super::tests::wide_line(24.0, 0.6, &[0.0, 6.1, 12.1])
 }
 
 /// The Rayleigh wavenumber of the soft soil (c_R = 0.9325 c_s for nu = 1/3).
