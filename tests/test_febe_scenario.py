@@ -15,32 +15,16 @@ import pytest
 from railvib import presets, scenario as sc
 from railvib.ground import febe25d as fb
 
-TUNNEL = """
-name = "tunnel"
-[train]
-preset = "test_3car"
-speed = 13.9
-[roughness]
-preset = "ore_low"
-seed = 3
-[ground]
-model = "febe25d"
-preset = "pip_tunnel"
-depth = 10.0
-n_around = 24
-element_length = 3.0
-width = 30.0
-frequency_step = 6.0
-[receivers]
-distances = [0.0, 10.0]
-x = 40.0
-[analysis]
-fmin = 4.0
-fmax = 12.5
-dt = 2e-4
-track_length = 80.0
-criteria = ["iso2631_1989"]
-"""
+import small_scenario
+
+#: The shared small scenario (tests/small_scenario.py) on a PiP tunnel 10 m deep, coarse
+#: enough for a test: 24 elements around, 3 m surface elements, 3 ground frequencies to 12.5 Hz.
+TUNNEL = small_scenario.edit(
+    ('name = "small"', 'name = "tunnel"'), ('[track]\npreset = "convurt"\n', ""),
+    ('[ground]\npreset = "soft"\n', '[ground]\nmodel = "febe25d"\npreset = "pip_tunnel"\ndepth = 10.0\n'
+     'n_around = 24\nelement_length = 3.0\nwidth = 30.0\nfrequency_step = 6.0\n'),
+    ("distances = [4.0, 10.0]", "distances = [0.0, 10.0]"), ("fmax = 63.0", "fmax = 12.5"),
+    (small_scenario.CRITERIA_LINE, 'criteria = ["iso2631_1989"]\n'))
 
 
 def errors_of(text: str) -> list[str]:
@@ -121,8 +105,8 @@ def test_tunnel_mesh_rule_at_fmax():
     # the surface elements and the lining's elements (the FE-BE interface) against
     # 6 nodes per shear wavelength of the soil (309 m/s) at the top of the band
     msg = one_error(edit("fmax = 12.5", "fmax = 40.0"))
-    assert msg.startswith("ground.element_length = 3: must be <= 2.306 m: 6 nodes per shear wavelength of "
-                          "the soil (6.918 m, thesis eq. 4.1) at 44.67 Hz"), msg
+    assert msg.startswith("ground.element_length = 3: must be <= 2.306 m: 6 nodes per shortest shear "
+                          "wavelength (6.918 m, thesis eq. 4.1) at 44.67 Hz"), msg
     fine = edit("element_length = 3.0", "element_length = 0.3", edit("fmax = 12.5", "fmax = 200.0"))
     fine = edit("dt = 2e-4", "dt = 1e-4", fine)
     msg = one_error(fine)

@@ -521,6 +521,23 @@ def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> N
 
     f_top = _bem_top_frequency(analysis)
     element, width, cs = _bem_mesh_size(spec, receivers, f_top)
+    if _check_surface_mesh(element, width, cs, f_top, receivers, analysis, err) is not None:
+        bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
+
+
+def _mesh_rule(cs: float, f_top: float, analysis) -> str:
+    """The mesh rule in words, for the messages."""
+    from railvib.ground import bem25d
+    return (f"{bem25d.MIN_NODES_PER_WAVELENGTH:g} nodes per shortest shear wavelength ({cs / f_top:.4g} m, "
+            f"thesis eq. 4.1) at {f_top:.4g} Hz, the top of the {analysis.fmax:g} Hz band (analysis.fmax)")
+
+
+def _check_surface_mesh(element: float, width: float, cs: float, f_top: float, receivers, analysis,
+                        err: _Collector) -> float | None:
+    """The meshed free surface of a BE ground (ground.element_length, ground.width) against
+    the receivers and the mesh rule at ``f_top``: the longest element allowed (m), or None
+    when ground.element_length is over it (said in ``err``)."""
+    from railvib.ground import bem25d
     farthest = max(abs(r.y) for r in receivers)
     if width / 2.0 <= farthest:
         err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
@@ -528,11 +545,10 @@ def _check_bem_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> N
                 "metres more for the edge elements")
     limit = bem25d.max_element_length(cs, f_top, bem25d.MIN_NODES_PER_WAVELENGTH)
     if element > limit * (1 + 1e-9):
-        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {bem25d.MIN_NODES_PER_WAVELENGTH:g} "
-                f"nodes per shortest shear wavelength ({cs / f_top:.4g} m, thesis eq. 4.1) at {f_top:.4g} Hz, "
-                f"the top of the {analysis.fmax:g} Hz band (analysis.fmax); refine it or lower analysis.fmax")
-    else:
-        bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
+        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {_mesh_rule(cs, f_top, analysis)}; "
+                "refine it or lower analysis.fmax")
+        return None
+    return limit
 
 
 def _check_tunnel_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -> None:
@@ -555,17 +571,8 @@ def _check_tunnel_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -
             _physics_error("ground.mesh", exc, err)
         return
     element, width, cs = _tunnel_mesh_size(spec, receivers, f_top)
-    farthest = max(abs(r.y) for r in receivers)
-    if width / 2.0 <= farthest:
-        err.add("ground.width", width, f"the meshed surface (-width/2 .. width/2) must contain every "
-                f"receiver: > {2 * farthest:g} m (farthest receiver at y = {farthest:g} m), a few "
-                "metres more for the edge elements")
-    limit = bem25d.max_element_length(cs, f_top, bem25d.MIN_NODES_PER_WAVELENGTH)
-    rule = (f"{bem25d.MIN_NODES_PER_WAVELENGTH:g} nodes per shear wavelength of the soil ({cs / f_top:.4g} m, "
-            f"thesis eq. 4.1) at {f_top:.4g} Hz, the top of the {analysis.fmax:g} Hz band (analysis.fmax)")
-    if element > limit * (1 + 1e-9):
-        err.add("ground.element_length", element, f"must be <= {limit:.4g} m: {rule}; refine it or lower "
-                "analysis.fmax")
+    limit = _check_surface_mesh(element, width, cs, f_top, receivers, analysis, err)
+    if limit is None:
         return
     n_around = spec.n_around if spec.n_around is not None else int(
         inspect.signature(_tunnel_preset(spec)).parameters["n_around"].default)
@@ -575,7 +582,7 @@ def _check_tunnel_mesh(spec: GroundSpec, receivers, analysis, err: _Collector) -
         need = math.ceil(2.0 * math.pi * outer_radius / limit)
         err.add("ground.n_around", n_around, f"must be >= {need}: the lining's outer surface (radius "
                 f"{outer_radius:g} m) is the FE-BE interface, its elements {arc:.3g} m long must be <= "
-                f"{limit:.4g} m: {rule}")
+                f"{limit:.4g} m: {_mesh_rule(cs, f_top, analysis)}")
         return
     bem25d.warn_if_coarse(element, cs, f_top, name="ground.element_length", stacklevel=4)
     bem25d.warn_if_coarse(arc, cs, f_top, name=f"the lining's element length (ground.n_around = {n_around})",
