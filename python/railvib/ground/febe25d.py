@@ -1112,6 +1112,16 @@ def _circle_points(radius: float, n_points: int, z_axis: float) -> np.ndarray:
     return np.column_stack([-radius * np.sin(th), z_axis + radius * np.cos(th)])
 
 
+def _elements_around(n_around) -> int:
+    """``n_around``, the elements round a circular FE-BE interface, checked (>= MIN_ELEMENTS_AROUND)."""
+    n = v.positive_int("n_around", n_around)
+    if n < MIN_ELEMENTS_AROUND:
+        v._fail("n_around", n, f"must be >= {MIN_ELEMENTS_AROUND}: the circle is a BE boundary, which must be "
+                "smooth at its nodes, and quadratic elements on a circle meet at a kink that fewer elements "
+                "make larger than the BE solver accepts")
+    return n
+
+
 def _ring_section(radii, n_around: int, material_of_layer, z_axis: float):
     """Quad8 mesh of an annulus: corner rings at radii[0::2], mid rings at radii[1::2]; 2 n_around
     node angles theta = pi i / n_around from the lowest point (y = -r sin theta, z = z_axis + r cos
@@ -1226,11 +1236,7 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     from railvib.ground import bem25d
     a = v.positive("inner_radius", inner_radius)
     h = v.positive("thickness", thickness)
-    n_around = v.positive_int("n_around", n_around)
-    if n_around < MIN_ELEMENTS_AROUND:
-        v._fail("n_around", n_around, f"must be >= {MIN_ELEMENTS_AROUND}: the BE boundary must be smooth at "
-                "its nodes, and quadratic elements on a circle meet at a kink that fewer elements make "
-                "larger than the BE solver accepts")
+    n_around = _elements_around(n_around)
     n_through = v.positive_int("n_through", n_through)
     if not isinstance(soil, Layer):
         v._fail("soil", soil, "must be a railvib.ground.Layer")
@@ -1385,11 +1391,7 @@ def box_tunnel(width: float, height: float, wall_thickness: float, roof_thicknes
         v._fail("lining", lining, "must be a SolidMaterial")
     if not isinstance(soil, Layer):
         v._fail("soil", soil, "must be a railvib.ground.Layer")
-    n_around = v.positive_int("n_around", n_around)
-    if n_around < MIN_ELEMENTS_AROUND:
-        v._fail("n_around", n_around, f"must be >= {MIN_ELEMENTS_AROUND} (the circle is the BE boundary: "
-                "quadratic elements on a circle meet at a kink that fewer elements make larger than the BE "
-                "solver accepts)")
+    n_around = _elements_around(n_around)
     n_soil = v.positive_int("n_soil", n_soil)
     half_diagonal = 0.5 * math.hypot(w, h)
     radius = 1.3 * half_diagonal if soil_radius is None else v.positive("soil_radius", soil_radius)
