@@ -179,16 +179,22 @@ mod tests {
 
     include!("bessel_table.rs");
 
+    /// (z, K0(z), K1(z)) of the scipy table, and the tolerance of our K0, K1 there.
+    fn scipy_reference() -> impl Iterator<Item = (C64, C64, C64, f64)> {
+        TABLE.iter().map(|&(zr, zi, k0r, k0i, k1r, k1i)| {
+            let z = C64::new(zr, zi);
+            let tol = if z.norm() >= ASYMPTOTIC_FROM && z.norm() < 17.0 { 1e-10 } else { 1e-12 };
+            (z, C64::new(k0r, k0i), C64::new(k1r, k1i), tol)
+        })
+    }
+
     #[test]
     fn bem_bessel_against_scipy() {
         let mut worst: f64 = 0.0;
-        for &(zr, zi, k0r, k0i, k1r, k1i) in TABLE {
-            let z = C64::new(zr, zi);
+        for (z, k0_ref, k1_ref, tol) in scipy_reference() {
             let (k0, k1) = k01(z);
-            let e0 = (k0 - C64::new(k0r, k0i)).norm() / C64::new(k0r, k0i).norm();
-            let e1 = (k1 - C64::new(k1r, k1i)).norm() / C64::new(k1r, k1i).norm();
+            let (e0, e1) = ((k0 - k0_ref).norm() / k0_ref.norm(), (k1 - k1_ref).norm() / k1_ref.norm());
             worst = worst.max(e0).max(e1);
-            let tol = if z.norm() >= ASYMPTOTIC_FROM && z.norm() < 17.0 { 1e-10 } else { 1e-12 };
             assert!(e0 < tol && e1 < tol, "z = {z}: K0 err {e0:.3e}, K1 err {e1:.3e} ({k0} {k1})");
         }
         println!("worst relative error of K0, K1 vs scipy: {worst:.3e}");
@@ -200,13 +206,9 @@ mod tests {
         // (2 < |z| <= 7, Re z <= 2) against the continued fraction / Hankel
         // expansion of k01 (both ~1e-14 against scipy), relative errors.
         let mut worst: f64 = 0.0;
-        for &(zr, zi, k0r, k0i, k1r, k1i) in TABLE {
-            let z = C64::new(zr, zi);
+        for (z, k0_ref, k1_ref, tol) in scipy_reference() {
             let (k0, q1) = k0_q1(z);
-            let k1 = C64::new(k1r, k1i);
-            let e0 = (k0 - C64::new(k0r, k0i)).norm() / C64::new(k0r, k0i).norm();
-            let e1 = (q1 - (z * k1 - 1.0)).norm() / (z * k1).norm();
-            let tol = if z.norm() >= ASYMPTOTIC_FROM && z.norm() < 17.0 { 1e-10 } else { 1e-12 };
+            let (e0, e1) = ((k0 - k0_ref).norm() / k0_ref.norm(), (q1 - (z * k1_ref - 1.0)).norm() / (z * k1_ref).norm());
             assert!(e0 < tol && e1 < tol, "z = {z}: K0 err {e0:.3e}, Q1 err {e1:.3e}");
         }
         for i in 0..=50 {

@@ -24,16 +24,9 @@ use crate::febe::{Coupled, Load};
 #[pyfunction]
 #[pyo3(signature = (fe, mesh, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3))]
 #[allow(clippy::too_many_arguments)]
-fn febe25d_system_matrix<'py>(
-    py: Python<'py>,
-    fe: PyRef<'py, PyFe25dModel>,
-    mesh: Bound<'py, PyDict>,
-    interface: Vec<(i64, i64)>,
-    loads: Vec<(i64, i64)>,
-    frequency: f64,
-    wavenumber: f64,
-    edge_wavenumber: Option<(f64, f64)>,
-    repeats: i64,
+#[rustfmt::skip]
+fn febe25d_system_matrix<'py>(py: Python<'py>, fe: PyRef<'py, PyFe25dModel>, mesh: Bound<'py, PyDict>, interface: Vec<(i64, i64)>,
+                              loads: Vec<(i64, i64)>, frequency: f64, wavenumber: f64, edge_wavenumber: Option<(f64, f64)>, repeats: i64,
 ) -> PyResult<(Bound<'py, PyArray2<Complex64>>, Bound<'py, PyArray2<Complex64>>, f64, f64)> {
     super::guarded("febe25d_system_matrix", || {
         if !(frequency.is_finite() && frequency > 0.0) {
