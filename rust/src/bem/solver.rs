@@ -8,7 +8,9 @@
 //! with the 2.5D full-space kernels of [`super::green`] at transform
 //! wavenumber -k_x (the adjoint state of the reciprocal theorem, thesis eq.
 //! 2.13), `t` the traction on the boundary with the OUTWARD normal of the
-//! sub-domain and c = I/2 at the (smooth) nodes.
+//! sub-domain and c the free term: I/2 at the smooth nodes, at a corner that
+//! of its interior angle (the static plane-strain and anti-plane corner
+//! term, [`setup::corner_free_term`]).
 //!
 //! Elements: 3-node quadratic line elements (end, mid, end) in (y, z).  The
 //! element normal is `(tau_z, -tau_y)` (tau = dX/dxi), reversed for a
@@ -69,6 +71,7 @@ use std::time::Instant;
 /// The raw per-domain H and G blocks (for the FE-BE coupling).
 pub mod blocks;
 mod setup;
+pub use setup::corner_free_term;
 
 const ZERO: C64 = C64 { re: 0.0, im: 0.0 };
 /// |y| below which a node lies on the mirror axis y = 0, m
@@ -291,6 +294,9 @@ pub struct Model {
     reps_half: Vec<usize>,
     /// per domain: where the integrals land in the system (see [`DomainFill`])
     fill: Vec<DomainFill>,
+    /// per domain: the free terms of its corner nodes (node -> c); c = I/2
+    /// at the others
+    corners: Vec<HashMap<usize, [[f64; 3]; 3]>>,
     /// per node: its rows enter the mirror-reduced solve (y >= 0; all nodes
     /// without the symmetry)
     row_half: Vec<bool>,
@@ -368,6 +374,7 @@ impl Model {
         setup::check_truncated_ends(&problem, &incidence)?;
         setup::check_node_sharing(&problem, &node_domains)?;
         let mut edges = setup::truncation_edges(&problem, &incidence)?;
+        let corners = setup::free_terms(&problem, &incidence)?;
         let (n_dof, ukind, tkind) = setup::number_unknowns(&problem, &node_domains)?;
         let row_of = setup::number_equations(&domain_nodes, n_dof)?;
         let load_weight = setup::load_weights(&problem, &node_domains, &incidence)?;
@@ -396,6 +403,7 @@ impl Model {
             reps: unique.reps,
             reps_half: unique.reps_half,
             fill,
+            corners,
             row_half,
             edges,
             mirror,
@@ -409,6 +417,11 @@ impl Model {
 
     pub fn n_dof(&self) -> usize {
         self.n_dof
+    }
+    /// The free term c of sub-domain d at node n (3 x 3 in x, y, z; row the
+    /// load component): I/2 at a smooth node, the corner term at a corner.
+    pub fn free_term(&self, d: usize, n: usize) -> [[f64; 3]; 3] {
+        self.corners.get(d).and_then(|c| c.get(&n)).copied().unwrap_or([[0.5, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.5]])
     }
     pub fn symmetric(&self) -> bool {
         self.mirror.is_some()
@@ -727,7 +740,7 @@ impl Model {
     }
 
     /// Fill A x = B in `lay` from the integrals: per collocation node the free
-    /// term c = I/2 and, per element, the H and G blocks of its three nodes.
+    /// term c (I/2 at smooth nodes) and, per element, the H and G blocks of its three nodes.
     fn fill(&self, ints: &PairIntegrals, lay: &Layout) -> (Mat<C64>, Mat<C64>) {
         let mut a = Mat::<C64>::zeros(lay.n, lay.n);
         let mut bm = Mat::<C64>::zeros(lay.n, lay.n_loads);
@@ -740,10 +753,13 @@ impl Model {
                 if (ints.half && !self.row_half[i]) || rows.iter().all(Option::is_none) {
                     continue;
                 }
+                let cm = self.free_term(d, i);
                 for (j, r) in rows.iter().enumerate() {
-                    if let (Some(r), UKind::Dof(c)) = (*r, self.ukind[i][j]) {
-                        if let Some((cc, f)) = lay.cols[c] {
-                            a[(r, cc)] += C64::new(0.5 * f, 0.0);
+                    for (c, &uk) in self.ukind[i].iter().enumerate() {
+                        if let (Some(r), UKind::Dof(col), true) = (*r, uk, cm[j][c] != 0.0) {
+                            if let Some((cc, f)) = lay.cols[col] {
+                                a[(r, cc)] += C64::new(cm[j][c] * f, 0.0);
+                            }
                         }
                     }
                 }
@@ -1150,9 +1166,12 @@ mod tests {
         for (d, dom) in pr.domains.iter().enumerate() {
             let ker = Kernel::new(&dom.material, omega, -kx);
             for &i in &m.domain_nodes[d] {
+                let cm = m.free_term(d, i);
                 for j in 0..3 {
-                    if let UKind::Dof(c) = m.ukind[i][j] {
-                        a[(m.row_of[d][&i] + j, c)] += 0.5;
+                    for c in 0..3 {
+                        if let UKind::Dof(col) = m.ukind[i][c] {
+                            a[(m.row_of[d][&i] + j, col)] += cm[j][c];
+                        }
                     }
                 }
                 for &(e, flip) in &dom.elements {

@@ -161,3 +161,95 @@ fn bem_kernel_near_singularity_is_static() {
         }
     }
 }
+
+/// A square of side 2 m centred at the origin, `per_side` quadratic elements
+/// per side, nodes anticlockwise in (y, z) (so the unflipped normal is
+/// outward of the square): a boundary with four 90-degree corners.
+fn square(per_side: usize, flip: bool) -> Problem {
+    let corners = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]];
+    let mut nodes = Vec::new();
+    for s in 0..4 {
+        let (a, b): ([f64; 2], [f64; 2]) = (corners[s], corners[(s + 1) % 4]);
+        for i in 0..2 * per_side {
+            let t = i as f64 / (2 * per_side) as f64;
+            nodes.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+        }
+    }
+    let nn = nodes.len();
+    let ne = nn / 2;
+    let elements: Vec<[usize; 3]> = (0..ne).map(|e| [2 * e, 2 * e + 1, (2 * e + 2) % nn]).collect();
+    Problem {
+        nodes,
+        elements,
+        domains: vec![DomainSpec { material: Material { loss_factor: 0.0, ..soft() }, elements: (0..ne).map(|e| (e, flip)).collect() }],
+        bc: vec![[Bc::FREE; 3]; nn],
+        truncated_ends: vec![],
+        loads: vec![],
+        outputs: vec![],
+    }
+}
+
+#[test]
+fn bem_corner_free_term_closed_form() {
+    use super::solver::corner_free_term;
+    let nu: f64 = 1.0 / 3.0;
+    let g = 1.0 / (4.0 * PI * (1.0 - nu));
+    // the quadrant y > 0, z > 0: boundary along +y (outward normal -z) and +z
+    let (smooth, c90) = corner_free_term([1.0, 0.0], [0.0, 1.0], [0.0, -1.0], nu);
+    assert!(!smooth);
+    let expect90 = [[0.25, 0.0, 0.0], [0.0, 0.25, g], [0.0, g, 0.25]];
+    // its complement (270 degrees): the same directions, the normal reversed
+    let (_, c270) = corner_free_term([1.0, 0.0], [0.0, 1.0], [0.0, 1.0], nu);
+    let expect270 = [[0.75, 0.0, 0.0], [0.0, 0.75, -g], [0.0, -g, 0.75]];
+    // the same corner with the two elements listed the other way round
+    let (_, c90b) = corner_free_term([0.0, 1.0], [1.0, 0.0], [-1.0, 0.0], nu);
+    for a in 0..3 {
+        for b in 0..3 {
+            assert!((c90[a][b] - expect90[a][b]).abs() < 1e-14, "{c90:?}");
+            assert!((c90b[a][b] - expect90[a][b]).abs() < 1e-14, "{c90b:?}");
+            assert!((c270[a][b] - expect270[a][b]).abs() < 1e-14, "{c270:?}");
+            assert!((c90[a][b] + c270[a][b] - if a == b { 1.0 } else { 0.0 }).abs() < 1e-14);
+        }
+    }
+    // a wedge of 60 degrees (from +y to 60 degrees below it) and its complement
+    let th = PI / 3.0;
+    let (_, c60) = corner_free_term([1.0, 0.0], [th.cos(), th.sin()], [0.0, -1.0], nu);
+    let (_, c300) = corner_free_term([1.0, 0.0], [th.cos(), th.sin()], [0.0, 1.0], nu);
+    let g8 = 1.0 / (8.0 * PI * (1.0 - nu));
+    assert!((c60[0][0] - 1.0 / 6.0).abs() < 1e-14);
+    assert!((c60[1][1] - (1.0 / 6.0 + g8 * (2.0 * th).sin())).abs() < 1e-14);
+    assert!((c60[1][2] + g8 * ((2.0 * th).cos() - 1.0)).abs() < 1e-14);
+    for a in 0..3 {
+        for b in 0..3 {
+            assert!((c60[a][b] + c300[a][b] - if a == b { 1.0 } else { 0.0 }).abs() < 1e-14);
+        }
+    }
+    // smooth within the tolerance: exactly I/2
+    let (smooth, c) = corner_free_term([1.0, 0.0], [-1.0, 1e-4], [0.0, -1.0], nu);
+    assert!(smooth && c[1][1] == 0.5 && c[1][2] == 0.0);
+}
+
+#[test]
+fn bem_rigid_body_square_with_corners() {
+    // static limit, k_x = 0: the rows of [c + H] sum to 0 for the interior of
+    // the square (a rigid translation has t = 0) and to I outside it -- at
+    // the corners too, with their free term (c = I/2 there would miss by 1/4).
+    for flip in [false, true] {
+        let model = Model::new(square(4, flip)).unwrap();
+        let h = model.debug_h_row_sums(2.0 * PI * 0.01, 0.0);
+        let mut worst: f64 = 0.0;
+        let mut worst_corner: f64 = 0.0;
+        for (i, v) in h.iter().enumerate() {
+            let (row, c) = (i / 3, i % 3);
+            let expect = if flip && row % 3 == c { 1.0 } else { 0.0 };
+            let node = row / 3;
+            let err = (v - expect).norm();
+            worst = worst.max(err);
+            if node % 8 == 0 {
+                worst_corner = worst_corner.max(err);
+            }
+        }
+        println!("flip={flip}: max |row sum - expected| = {worst:.3e} (corners {worst_corner:.3e})");
+        assert!(worst < 2e-3, "flip={flip}: rigid-body row sums off by {worst}");
+    }
+}

@@ -8,7 +8,8 @@
 //!   sum_kk H[3 ii + j, 3 kk + c] u_c(kk) = sum_kk G[3 ii + j, 3 kk + c] t^(d)_c(kk),
 //!
 //! j the row (load) component, c the response component, `H` including the
-//! free term c = I/2 of the smooth boundary and the edge elements of the
+//! free term (c = I/2 at smooth nodes, the corner term at corners) and the
+//! edge elements of the
 //! domain's truncated ends (they carry the end node's u and t to infinity, so
 //! their integrals add to the end node's columns), `t^(d)` the traction with
 //! the OUTWARD normal of d.  The integrals are those of the BE solve (the same
@@ -25,6 +26,8 @@ use num_complex::Complex64 as C64;
 pub struct DomainBlocks {
     pub h: Mat<C64>,
     pub g: Mat<C64>,
+    /// the G columns kept apart (see [`Model::domain_matrices_split`])
+    pub side: Vec<Mat<C64>>,
 }
 
 impl Model {
@@ -41,6 +44,19 @@ impl Model {
     /// H (with the free term) and G of every sub-domain at (omega, k_x);
     /// `k_edge` the edge-element wavenumber (None: plain truncation).
     pub fn domain_matrices(&self, omega: f64, kx: f64, k_edge: Option<C64>) -> Vec<DomainBlocks> {
+        let none: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.problem.domains.len()];
+        self.domain_matrices_split(omega, kx, k_edge, &none)
+    }
+
+    /// As [`Model::domain_matrices`], with the G columns of some (element,
+    /// node) incidences kept apart: `split[d]` lists (element, node) pairs of
+    /// sub-domain d (the node one of the element's ends); the integrals of
+    /// that element against that node's traction go to `side[i]` (3 n_d x 3,
+    /// the i-th pair) instead of `g`.  For a traction that differs on the two
+    /// sides of a corner node: e.g. the free surface meeting an FE-BE
+    /// interface, where the surface element's traction is that of its
+    /// boundary condition and the interface element's is the unknown one.
+    pub fn domain_matrices_split(&self, omega: f64, kx: f64, k_edge: Option<C64>, split: &[Vec<(usize, usize)>]) -> Vec<DomainBlocks> {
         let ints = self.integrals(omega, kx, k_edge, false);
         let mut out = Vec::with_capacity(self.problem.domains.len());
         for (d, dom) in self.problem.domains.iter().enumerate() {
@@ -48,25 +64,45 @@ impl Model {
             let ne_d = dom.elements.len();
             let mut h = Mat::<C64>::zeros(3 * nd, 3 * nd);
             let mut g = Mat::<C64>::zeros(3 * nd, 3 * nd);
+            let pairs = split.get(d).map_or(&[][..], |v| &v[..]);
+            let mut side: Vec<Mat<C64>> = pairs.iter().map(|_| Mat::<C64>::zeros(3 * nd, 3)).collect();
+            // per element position: (node position in the element, side index)
+            let mut apart: Vec<Vec<(usize, usize)>> = vec![Vec::new(); ne_d];
+            for (i, &(e, n)) in pairs.iter().enumerate() {
+                for (ep, &(ee, _)) in dom.elements.iter().enumerate() {
+                    if ee == e {
+                        if let Some(k) = self.problem.elements[e].iter().position(|&m| m == n) {
+                            apart[ep].push((k, i));
+                        }
+                    }
+                }
+            }
             let fill = &self.fill[d];
             for ii in 0..nd {
+                let cm = self.free_term(d, self.domain_nodes[d][ii]);
                 for j in 0..3 {
-                    h[(3 * ii + j, 3 * ii + j)] += C64::new(0.5, 0.0);
+                    for c in 0..3 {
+                        h[(3 * ii + j, 3 * ii + c)] += C64::new(cm[j][c], 0.0);
+                    }
                 }
                 let ids = &self.uid[d][ii * ne_d..(ii + 1) * ne_d];
-                for (&id, nodes) in ids.iter().zip(&fill.elem_nodes) {
+                for (ep, (&id, nodes)) in ids.iter().zip(&fill.elem_nodes).enumerate() {
                     let it = &ints.elements[d][id as usize];
                     for (k, &kk) in nodes.iter().enumerate() {
+                        let to_side = apart[ep].iter().find(|&&(ka, _)| ka == k).map(|&(_, i)| i);
                         for j in 0..3 {
                             for c in 0..3 {
                                 h[(3 * ii + j, 3 * kk + c)] += it[1][k][j][c];
-                                g[(3 * ii + j, 3 * kk + c)] += it[0][k][j][c];
+                                match to_side {
+                                    Some(i) => side[i][(3 * ii + j, c)] += it[0][k][j][c],
+                                    None => g[(3 * ii + j, 3 * kk + c)] += it[0][k][j][c],
+                                }
                             }
                         }
                     }
                 }
             }
-            out.push(DomainBlocks { h, g });
+            out.push(DomainBlocks { h, g, side });
         }
         // edge elements: (domain, local index of the edge node, first row of
         // the collocation node in the solver's numbering, U, T)

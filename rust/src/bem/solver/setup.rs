@@ -143,8 +143,8 @@ pub(super) fn check_node_sharing(problem: &Problem, node_domains: &[Vec<usize>])
     Ok(())
 }
 
-/// Checks that each sub-domain's boundary is smooth and closed but for its
-/// truncated ends; returns the edge elements of those ends (their line
+/// Checks that each sub-domain's boundary is consistently oriented and
+/// closed but for its truncated ends; returns the edge elements of those ends (their line
 /// groups still empty, see [`edge_groups`]).
 pub(super) fn truncation_edges(problem: &Problem, incidence: &Incidence) -> Result<Vec<Edge>> {
     let mut edges = Vec::new();
@@ -172,23 +172,19 @@ pub(super) fn truncation_edges(problem: &Problem, incidence: &Incidence) -> Resu
                     edges.push(Edge { domain: d, node: n, dir, normal: [s * nrm[0], s * nrm[1]], typical_length: len, groups: Vec::new(), local: 0, mirror: None });
                 }
                 2 => {
-                    // the outward normals of the two elements at the node
-                    let normals: Vec<([f64; 2], usize)> = (list.iter())
-                        .map(|&(e, k, flip)| {
-                            let (_, _, _, nrm) = geom(&element_coords(problem, e), [-1.0, 0.0, 1.0][k]);
-                            let s = if flip { -1.0 } else { 1.0 };
-                            ([s * nrm[0], s * nrm[1]], k)
-                        })
-                        .collect();
-                    let (n0, k0) = normals[0];
-                    let (n1, k1) = normals[1];
-                    let consistent = (k0 == 2 && k1 == 0) || (k0 == 0 && k1 == 2);
-                    let dot = n0[0] * n1[0] + n0[1] * n1[1];
-                    if !consistent || dot < 1.0 - 1e-6 {
+                    // one element ends at the node and the other starts there,
+                    // both with the same normal flip: the boundary is traversed
+                    // one way with the domain on one side (a corner is allowed:
+                    // its free term is that of its interior angle, see
+                    // [`free_terms`])
+                    let (_, k0, f0) = list[0];
+                    let (_, k1, f1) = list[1];
+                    let consistent = ((k0 == 2 && k1 == 0) || (k0 == 0 && k1 == 2)) && f0 == f1;
+                    if !consistent {
                         return Err(RailvibError::invalid(
                             &format!("domains[{d}] boundary"),
                             format!("node {n} {:?}", problem.nodes[n]),
-                            "must be smooth with consistent orientation at shared nodes (corners are not supported: the free term is c = I/2)",
+                            "must have a consistent orientation at shared nodes (one element ends where the next starts, both with the same normal flip)",
                         ));
                     }
                 }
@@ -450,4 +446,97 @@ pub(super) fn edge_groups(problem: &Problem, domain_nodes: &[Vec<usize>], edges:
         edge.local = domain_nodes[edge.domain].partition_point(|&n| n < edge.node);
     }
     Ok(())
+}
+
+/// The free term of one sub-domain at a node: `(smooth, c)`, 3 x 3 in
+/// (x, y, z), from the directions `d_a`, `d_b` of the boundary leaving the
+/// node along its two elements and the outward normal `n_a` of the element
+/// along `d_a`; `poisson` the sub-domain's Poisson's ratio.
+///
+/// The free term is that of the static singular part of the 2.5D kernel,
+/// the plane-strain Kelvin solution in (y, z) and the anti-plane one in x:
+/// `c = lim int_{A_eps} T* dGamma` over the arc A_eps of the small circle
+/// round the node inside the domain, with the normal `-r` (towards the
+/// node), the limit in which the code takes the principal values (physical
+/// distance).  With the arc from phi_1 to phi_2 = phi_1 + theta (phi the
+/// angle from +y towards +z, theta the interior angle):
+///
+/// ```text
+/// c_xx = theta / (2 pi)
+/// c_yy = theta / (2 pi) + (sin 2 phi_2 - sin 2 phi_1) / (8 pi (1 - nu))
+/// c_zz = theta / (2 pi) - (sin 2 phi_2 - sin 2 phi_1) / (8 pi (1 - nu))
+/// c_yz = c_zy = -(cos 2 phi_2 - cos 2 phi_1) / (8 pi (1 - nu))
+/// ```
+///
+/// (Hartmann 1980; on a smooth boundary theta = pi, phi_2 = phi_1 + pi and
+/// c = I/2; the complementary domain's arc gives I - c.)  A node whose two
+/// directions are opposite within `SMOOTH_TOL` (rad) is smooth: c = I/2
+/// exactly, so that smooth meshes keep the free term they always had.
+pub fn corner_free_term(d_a: [f64; 2], d_b: [f64; 2], n_a: [f64; 2], poisson: f64) -> (bool, [[f64; 3]; 3]) {
+    use std::f64::consts::PI;
+    let half = [[0.5, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 0.5]];
+    let cross = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
+    let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+    // the angle between d_b and -d_a (0 on a smooth boundary)
+    let kink = cross([-d_a[0], -d_a[1]], d_b).atan2(dot([-d_a[0], -d_a[1]], d_b));
+    if kink.abs() < SMOOTH_TOL {
+        return (true, half);
+    }
+    // the domain lies on the side of d_a towards -n_a: the interior angle is
+    // swept from d_a in that sense of rotation
+    let sense = cross(d_a, [-n_a[0], -n_a[1]]).signum();
+    let phi_a = d_a[1].atan2(d_a[0]);
+    let phi_b = d_b[1].atan2(d_b[0]);
+    let theta = (sense * (phi_b - phi_a)).rem_euclid(2.0 * PI);
+    let (phi1, phi2) = if sense > 0.0 { (phi_a, phi_a + theta) } else { (phi_a - theta, phi_a) };
+    let g = 1.0 / (8.0 * PI * (1.0 - poisson));
+    let ds = (2.0 * phi2).sin() - (2.0 * phi1).sin();
+    let dc = (2.0 * phi2).cos() - (2.0 * phi1).cos();
+    let t = theta / (2.0 * PI);
+    (false, [[t, 0.0, 0.0], [0.0, t + g * ds, -g * dc], [0.0, -g * dc, t - g * ds]])
+}
+
+/// Angle (rad) between the boundary directions at a node below which the
+/// node is smooth (c = I/2): 1.4e-3 rad, the tolerance the BE always had.
+pub const SMOOTH_TOL: f64 = 1.4e-3;
+
+/// The free terms of the corner nodes: per sub-domain, node -> c (3 x 3);
+/// the other nodes have c = I/2.  Refuses cusps (an interior angle within
+/// 1e-3 rad of 0 or 2 pi), where the boundary folds back on itself.
+pub(super) fn free_terms(problem: &Problem, incidence: &Incidence) -> Result<Vec<HashMap<usize, [[f64; 3]; 3]>>> {
+    let mut out = Vec::with_capacity(incidence.len());
+    for (d, a) in incidence.iter().enumerate() {
+        let nu = problem.domains[d].material.poisson();
+        let mut corners = HashMap::new();
+        for (&n, list) in a.iter() {
+            if list.len() != 2 {
+                continue;
+            }
+            // the directions leaving the node along each element, and the
+            // outward normal of the first
+            let leave = |&(e, k, flip): &(usize, usize, bool)| {
+                let (_, _, tau, nrm) = geom(&element_coords(problem, e), [-1.0, 0.0, 1.0][k]);
+                let s = if flip { -1.0 } else { 1.0 };
+                let d = if k == 0 { tau } else { [-tau[0], -tau[1]] };
+                (d, [s * nrm[0], s * nrm[1]])
+            };
+            let (d_a, n_a) = leave(&list[0]);
+            let (d_b, _) = leave(&list[1]);
+            let (smooth, c) = corner_free_term(d_a, d_b, n_a, nu);
+            if smooth {
+                continue;
+            }
+            let theta = 2.0 * std::f64::consts::PI * c[0][0];
+            if !(theta > 1e-3 && theta < 2.0 * std::f64::consts::PI - 1e-3) {
+                return Err(RailvibError::invalid(
+                    &format!("domains[{d}] boundary"),
+                    format!("node {n} {:?}", problem.nodes[n]),
+                    &format!("has an interior angle of {:.4} degrees: the boundary folds back on itself (a cusp); angles must be in (0, 360) degrees", theta.to_degrees()),
+                ));
+            }
+            corners.insert(n, c);
+        }
+        out.push(corners);
+    }
+    Ok(out)
 }
