@@ -45,9 +45,13 @@ measure receivers from the surface point above the tunnel axis (z defaults
 to 0, the surface); full-space models from the axis (z required; 10 m above
 the axis is z = -10).  :func:`lined_tunnel` builds the circular lined tunnel.
 
-Not yet available: BE boundaries with corners (the BE free term is that of a
-smooth boundary, so an FE block cannot reach the free surface at an angle),
-an invert slab, box tunnels and embankments, gmsh input, receivers inside FE
+FE regions may reach the free surface (:func:`surface_block`,
+:func:`embankment`): the BE free term at a corner of the boundary is that of
+its interior angle, and a BE element that meets the interface at one end
+node (the free surface at an FE region's edge) keeps its own traction
+boundary condition there.
+
+Not yet available: an invert slab, box tunnels, gmsh input, receivers inside FE
 elements (between nodes), the mirror symmetry in the coupled solve.
 """
 
@@ -730,10 +734,11 @@ class Model(GroundModel):
                     v._fail(f"mesh.elements[{e}]", el.tolist(),
                             f"lies on the FE-BE interface but its nodes (FE nodes {list(tri)}) are not an FE "
                             "element edge (corner, mid-side, corner): the FE and BE edges must match")
-            elif any(on):
+            elif any(on) and (on[1] or sum(on) > 1):
                 v._fail(f"mesh.elements[{e}]", el.tolist(),
                         f"has {sum(on)} of its 3 nodes on the FE-BE interface: a BE element lies wholly on "
-                        "the interface or has no node there")
+                        "the interface or touches it at one end node (a corner, e.g. where the free surface "
+                        "meets the interface)")
         o = tuple(float(c) for c in self.origin)
         if len(o) != 2 or not all(np.isfinite(o)):
             v._fail("origin", self.origin, "must be (y, z) in m")
@@ -1061,3 +1066,161 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     mesh = bem25d.Mesh(all_nodes, all_el, (dom,), ((0, off), (0, off + sn.shape[0] - 1)))
     return Model(section, mesh, (soil_layer,), load_node=idx[(0, 0)], origin=(0.0, 0.0), surface_depth=0.0,
                  edge=edge)
+
+
+# --------------------------------------------------------------------------
+# FE regions on the free surface: a block of ground, an embankment
+# --------------------------------------------------------------------------
+
+
+def _quad8_grid(point, n_y: int, n_z: int, material: int = 0):
+    """Quad8 mesh of a mapped quadrilateral region: ``point(i, j)`` gives (y, z)
+    of grid node i in [0, 2 n_y], j in [0, 2 n_z] (even i, j: element corners;
+    j grows downward, i towards +y).  Returns (nodes, elements, index) with
+    index[(i, j)] the node of grid point (i, j) (none at odd i and odd j)."""
+    idx: dict = {}
+    pts = []
+    for j in range(2 * n_z + 1):
+        for i in range(2 * n_y + 1):
+            if i % 2 == 1 and j % 2 == 1:
+                continue
+            idx[(i, j)] = len(pts)
+            pts.append(point(i, j))
+    elements = []
+    for cj in range(n_z):
+        for ci in range(n_y):
+            i, j = 2 * ci, 2 * cj
+            # corners (i, j), (i+2, j), (i+2, j+2), (i, j+2): positive sense from +y towards +z
+            elements.append(Element((idx[(i, j)], idx[(i + 2, j)], idx[(i + 2, j + 2)], idx[(i, j + 2)],
+                                     idx[(i + 1, j)], idx[(i + 2, j + 1)], idx[(i + 1, j + 2)], idx[(i, j + 1)]),
+                                    material))
+    return np.array(pts, dtype=float), elements, idx
+
+
+def _surface_with_interface(interface_points: np.ndarray, element_length: float, width: float):
+    """BE mesh of a free surface z = 0 from -width/2 to width/2 whose middle part
+    is replaced by the polyline ``interface_points`` (its nodes in order from the
+    left end (y_l, 0) to the right end (y_r, 0), an odd number: end, mid, end,
+    ...).  One sub-domain (the ground below), every element traversed towards
+    +y along the surface (normal -z there, out of the ground) and along the
+    interface in the same sense (normal out of the ground, into the FE region),
+    truncated ends at +-width/2.  Returns (nodes, elements, flips, ends)."""
+    p = np.asarray(interface_points, dtype=float)
+    y_l, y_r = float(p[0, 0]), float(p[-1, 0])
+    half = 0.5 * width
+    if not (-half < y_l and y_r < half):
+        v._fail("surface_width", width, f"must exceed the width of the FE region at the surface ({y_r - y_l:g} m) "
+                "by at least an element on each side")
+    n_l = max(1, int(math.ceil((y_l + half) / element_length - 1e-9)))
+    n_r = max(1, int(math.ceil((half - y_r) / element_length - 1e-9)))
+    left = np.column_stack([np.linspace(-half, y_l, 2 * n_l + 1), np.zeros(2 * n_l + 1)])
+    right = np.column_stack([np.linspace(y_r, half, 2 * n_r + 1), np.zeros(2 * n_r + 1)])
+    nodes = np.vstack([left[:-1], p, right[1:]])
+    ne = (nodes.shape[0] - 1) // 2
+    elements = np.column_stack([2 * np.arange(ne), 2 * np.arange(ne) + 1, 2 * np.arange(ne) + 2]).astype(np.int64)
+    return nodes, elements, np.zeros(ne, bool), ((0, 0), (0, nodes.shape[0] - 1))
+
+
+def surface_block(width: float, depth: float, material: SolidMaterial, soil, element_length: float = 0.5,
+                  surface_width: float = 50.0, load_depth: float = 0.0, edge: str = "rayleigh") -> Model:
+    """A rectangular block of finite elements reaching the free surface of a BE half-space.
+
+    The block ``-width/2 <= y <= width/2``, ``0 <= z <= depth`` (z downward
+    from the surface) is meshed with quad8 elements of about
+    ``element_length``; the rest of the half-space ``soil`` is boundary
+    elements: the free surface (``surface_width`` wide, truncated ends with
+    edge elements) and the block's sides and bottom.  The BE boundary has
+    corners where the sides meet the surface (90 degrees seen from the BE
+    ground) and at the bottom (270 degrees).  With the block of the soil's
+    own material the model is the homogeneous half-space discretised two
+    ways (the FE-BE consistency check); with another material, a stiffened
+    or excavated zone, a foundation, a slab.
+
+    Parameters: width, depth (m); material (SolidMaterial of the block);
+    soil (railvib.ground.Layer); element_length (m); surface_width (m);
+    load_depth (m, >= 0, < depth): the unit load acts at the block's node on
+    the axis y = 0 at that depth (rounded to the nearest node row); edge as
+    :class:`Model`.  Receivers: (y, z) from the surface point on the axis.
+    """
+    w = v.positive("width", width)
+    dep = v.positive("depth", depth)
+    le = v.positive("element_length", element_length)
+    if not isinstance(material, SolidMaterial):
+        v._fail("material", material, "must be a SolidMaterial")
+    if not isinstance(soil, Layer):
+        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    ld = v.non_negative("load_depth", load_depth)
+    if not ld < dep:
+        v._fail("load_depth", load_depth, f"must be in [0, {dep:g}) m (inside the block)")
+    n_y = 2 * max(1, int(math.ceil(w / (2 * le) - 1e-9)))      # even: a node column on y = 0
+    n_z = max(1, int(math.ceil(dep / le - 1e-9)))
+    nodes, elements, idx = _quad8_grid(lambda i, j: (-0.5 * w + w * i / (2 * n_y), dep * j / (2 * n_z)), n_y, n_z)
+    section = Section(nodes=nodes, elements=tuple(elements), materials=(material,))
+    # the interface from the left surface corner down, along the bottom, up the right side
+    ring = ([idx[(0, j)] for j in range(2 * n_z + 1)] + [idx[(i, 2 * n_z)] for i in range(1, 2 * n_y + 1)]
+            + [idx[(2 * n_y, j)] for j in range(2 * n_z - 1, -1, -1)])
+    from railvib.ground import bem25d
+    be_nodes, be_el, fl, ends = _surface_with_interface(nodes[ring], le, v.positive("surface_width", surface_width))
+    mesh = bem25d.Mesh(be_nodes, be_el, ((np.arange(be_el.shape[0]), fl),), ends)
+    j_load = int(round(ld / dep * 2 * n_z))
+    load = idx.get((n_y, j_load), idx[(n_y, 2 * (j_load // 2))])
+    soil_layer = Layer(None, soil.cp, soil.cs, soil.rho, soil.loss_factor)
+    return Model(section, mesh, (soil_layer,), load_node=load, origin=(0.0, 0.0), surface_depth=0.0, edge=edge)
+
+
+def embankment(crest_width: float, height: float, slope: float, material: SolidMaterial, soil,
+               element_length: float = 0.5, surface_width: float = 50.0, n_height: int | None = None,
+               edge: str = "rayleigh") -> Model:
+    """An embankment of finite elements on a BE half-space.
+
+    The embankment is the trapezoid with the crest ``-crest_width/2 <= y <=
+    crest_width/2`` at ``z = -height`` (z downward from the ground surface)
+    and side slopes of ``slope`` horizontal to 1 vertical, its base
+    ``|y| <= crest_width/2 + slope * height`` on the ground surface z = 0.
+    It is meshed with quad8 elements (``n_height`` rows, default about
+    ``height / element_length``; across, the base length over
+    ``element_length``), the ground ``soil`` below with boundary elements:
+    the free surface (``surface_width`` wide, truncated ends with edge
+    elements) whose middle part, under the base, is the FE-BE interface.
+    At the toes the free surface meets the interface: there the BE traction
+    is the interface's on the base side and zero on the free side.
+
+    Parameters: crest_width, height (m, > 0); slope (> 0: the horizontal
+    run per unit height); material (SolidMaterial); soil
+    (railvib.ground.Layer); element_length, surface_width (m); n_height
+    (int); edge as :class:`Model`.
+
+    The unit load acts at the crest's centre (0, -height); receivers: (y, z)
+    from the ground surface on the centre line (z = 0 the ground surface,
+    z = -height the crest).
+    """
+    wc = v.positive("crest_width", crest_width)
+    h = v.positive("height", height)
+    s = v.positive("slope", slope)
+    le = v.positive("element_length", element_length)
+    if not isinstance(material, SolidMaterial):
+        v._fail("material", material, "must be a SolidMaterial")
+    if not isinstance(soil, Layer):
+        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    half_base = 0.5 * wc + s * h
+    n_y = 2 * max(1, int(math.ceil(2 * half_base / (2 * le) - 1e-9)))
+    n_z = max(1, int(math.ceil(h / le - 1e-9))) if n_height is None else v.positive_int("n_height", n_height)
+
+    def point(i, j):
+        # row j from the crest (j = 0) down to the base (j = 2 n_z); across, evenly
+        z = -h + h * j / (2 * n_z)
+        hw = 0.5 * wc + s * (h + z)
+        return (-hw + 2 * hw * i / (2 * n_y), z)
+
+    nodes, elements, idx = _quad8_grid(point, n_y, n_z)
+    section = Section(nodes=nodes, elements=tuple(elements), materials=(material,))
+    base = [idx[(i, 2 * n_z)] for i in range(2 * n_y + 1)]
+    from railvib.ground import bem25d
+    be_nodes, be_el, fl, ends = _surface_with_interface(nodes[base], le, v.positive("surface_width", surface_width))
+    mesh = bem25d.Mesh(be_nodes, be_el, ((np.arange(be_el.shape[0]), fl),), ends)
+    soil_layer = Layer(None, soil.cp, soil.cs, soil.rho, soil.loss_factor)
+    return Model(section, mesh, (soil_layer,), load_node=idx[(n_y, 0)], origin=(0.0, 0.0), surface_depth=0.0,
+                 edge=edge)
+
+
+__all__ += ["surface_block", "embankment"]

@@ -128,6 +128,10 @@ pub struct Coupled<'a> {
     n: usize,
     /// per sub-domain: its interface elements (element index)
     interface_elements: Vec<Vec<usize>>,
+    /// per sub-domain: (element, node) of the elements off the interface that
+    /// touch it at an end node (their traction there is from the node's
+    /// boundary condition)
+    side: Vec<Vec<(usize, usize)>>,
     cond: Condensation,
     loads: Vec<Load>,
     /// BE loads: (load, sub-domain, local node, component, 1 / w)
@@ -177,20 +181,37 @@ impl<'a> Coupled<'a> {
         let dn = be.domain_node_lists();
         let nd_of = be.node_domain_lists();
         // interface elements: all three nodes on the interface (a BE element
-        // with only some of them would carry a traction the FE does not see)
+        // with only some of them would carry a traction the FE does not see);
+        // an element off the interface may touch it at an end node, a corner
+        // where e.g. the free surface meets the interface: its traction there
+        // is that of its own boundary condition, not the interface traction
+        // (`side`: its G columns are kept apart, see `domain_matrices_split`)
         let mut interface_elements = vec![Vec::new(); pr.domains.len()];
+        let mut side: Vec<Vec<(usize, usize)>> = vec![Vec::new(); pr.domains.len()];
         for (d, dom) in pr.domains.iter().enumerate() {
             for &(e, _) in &dom.elements {
-                let on = pr.elements[e].iter().filter(|&&n| fe_of_be[n].is_some()).count();
+                let el = pr.elements[e];
+                let on = el.iter().filter(|&&n| fe_of_be[n].is_some()).count();
                 if on == 3 {
                     interface_elements[d].push(e);
-                } else if on > 0 {
-                    let el = pr.elements[e];
+                } else if on > 0 && (fe_of_be[el[1]].is_some() || on > 1) {
                     return Err(RailvibError::invalid(
                         &format!("BE elements[{e}]"),
                         format!("{el:?}"),
-                        &format!("has {on} of its 3 nodes on the FE-BE interface: an element is either wholly on the interface or has no interface node"),
+                        &format!("has {on} of its 3 nodes on the FE-BE interface: an element is either wholly on the interface or touches it at one end node only"),
                     ));
+                } else if on == 1 {
+                    let n = if fe_of_be[el[0]].is_some() { el[0] } else { el[2] };
+                    for c in 0..3 {
+                        if pr.bc[n][c].cb == ZERO {
+                            return Err(RailvibError::invalid(
+                                &format!("bc[{n}][{c}]"),
+                                format!("{:?}", pr.bc[n][c]),
+                                &format!("BE element {e} meets the FE-BE interface at node {n}: its traction there comes from the boundary condition, which must give it (cb != 0)"),
+                            ));
+                        }
+                    }
+                    side[d].push((e, n));
                 }
             }
         }
@@ -292,6 +313,9 @@ impl<'a> Coupled<'a> {
                 Output::Be { element, xi } if element >= pr.elements.len() || !(-1.0..=1.0).contains(&xi) => {
                     return Err(RailvibError::invalid(&label, format!("BE element {element}, xi {xi}"), &format!("element in [0, {}], xi in [-1, 1]", pr.elements.len() - 1)));
                 }
+                Output::Interior { domain, .. } if side.get(domain).is_some_and(|s| !s.is_empty()) => {
+                    return Err(RailvibError::invalid(&label, format!("inside sub-domain {domain}"), "receivers inside a sub-domain whose boundary meets the FE-BE interface at a corner are not supported: put the receiver on the boundary"));
+                }
                 Output::Interior { domain, y, z } => {
                     // checks the point and the sub-domain once
                     be.interior_point_rows(1.0, 0.0, domain, [y, z]).map_err(|e| RailvibError::invalid(&label, format!("({y}, {z}) in sub-domain {domain}"), &e.to_string()))?;
@@ -309,6 +333,7 @@ impl<'a> Coupled<'a> {
             fe_row0,
             n,
             interface_elements,
+            side,
             cond,
             loads: loads.to_vec(),
             be_loads,
@@ -334,7 +359,7 @@ impl<'a> Coupled<'a> {
     /// Solve one (omega, k): displacements [output][component][load].
     pub fn solve_pair(&self, omega: f64, kx: f64, k_edge: Option<C64>, timing: &mut Timing) -> Result<Vec<C64>> {
         let t0 = Instant::now();
-        let blocks = self.be.domain_matrices(omega, kx, k_edge);
+        let blocks = self.be.domain_matrices_split(omega, kx, k_edge, &self.side);
         let t1 = Instant::now();
         let nl = self.loads.len();
         let fe_loads: Vec<(usize, usize)> = (self.loads.iter().enumerate())
@@ -468,6 +493,19 @@ impl<'a> Coupled<'a> {
                     if let Some(uc) = ucol {
                         for r in 0..3 * nodes.len() {
                             a[(r0 + r, uc)] += b.h[(r, col)];
+                        }
+                    }
+                }
+            }
+            // the elements touching the interface at a corner node: there
+            // t = -(ca / cb) u (no load: loads at interface nodes are refused)
+            for (&(_, node), gs) in self.side[d].iter().zip(&b.side) {
+                for c in 0..3 {
+                    let bc = pr.bc[node][c];
+                    if let (Some(uc), true) = (self.u_col[node][c], bc.ca != ZERO) {
+                        let f = bc.ca / bc.cb;
+                        for r in 0..3 * nodes.len() {
+                            a[(r0 + r, uc)] += gs[(r, c)] * f;
                         }
                     }
                 }
