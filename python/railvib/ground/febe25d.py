@@ -1079,7 +1079,7 @@ def _quad8_grid(point, n_y: int, n_z: int, material: int = 0):
     j grows downward, i towards +y).  Returns (nodes, elements, index) with
     index[(i, j)] the node of grid point (i, j) (none at odd i and odd j)."""
     idx: dict = {}
-    pts = []
+    pts: list = []
     for j in range(2 * n_z + 1):
         for i in range(2 * n_y + 1):
             if i % 2 == 1 and j % 2 == 1:
