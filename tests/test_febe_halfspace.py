@@ -232,7 +232,8 @@ def test_buried_point_load_in_an_fe_block_matches_the_analytical_half_space():
     f = np.array(_buried_load_cases())
     y = np.array([0.0, 10.0, 20.0])
     got = model.transfer_receptance(f, np.zeros(3), y)
-    ref = ref_model.surface_receptance(f, y, "zz", load_depth=2.0)
+    # (r = 0 with a buried load divides by zero in the Hankel grid: 1 mm off the axis)
+    ref = ref_model.surface_receptance(f, np.maximum(y, 1e-3), "zz", load_depth=2.0)
     err = db(got, ref)
     print(np.round(err, 2))
     assert np.all(np.abs(err) < 1.0), err
