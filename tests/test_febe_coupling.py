@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from febe_reciprocity import reciprocity_errors
 from railvib.ground import Layer, bem25d
 from railvib.ground import febe25d as fb
 
@@ -114,29 +115,7 @@ def test_reciprocity_between_the_invert_and_the_surface():
     lining = fb.SolidMaterial(young=30e9, poisson=0.25, density=2400.0, loss_factor=0.02)
     m = fb.lined_tunnel(2.0, 0.3, lining, soil, n_around=32, depth=8.0, surface_element_length=0.3,
                         surface_width=40.0)
-    ms = m.mesh
-    ends = np.unique(ms.elements[:, [0, 2]])
-    ends = ends[np.abs(ms.nodes[ends, 1]) < 1e-9]
-    a = int(ends[np.argmin(np.abs(ms.nodes[ends, 0] - 10.0))])       # the element end node nearest y = 10 m
-    els = [e for e in range(ms.elements.shape[0]) if a in (ms.elements[e, 0], ms.elements[e, 2])]
-    outs = [("fe", m.load_node, 0.0, 0.0)]
-    weights = []
-    for e in els:
-        h = ms.element_lengths[e]
-        tm = np.array([[4, 2, -1], [2, 16, 2], [-1, 2, 4]]) * h / 30.0
-        ka = list(ms.elements[e]).index(a)
-        for kb in range(3):
-            outs.append(("be", e, float([-1.0, 0.0, 1.0][kb]), 0.0))
-            weights.append(tm[ka, kb])
-    weights = np.array(weights) / np.sum(weights)
-    loads = [("fe", m.load_node, 2), ("be", a, 2)]
-    f = np.array([40.0, 80.0])
-    k = np.array([0.0, 0.4, 1.1])
-    raw, _ = m._solve(f, [k] * f.size, outs, loads)
-    for r in raw:
-        surface_from_invert = np.einsum("kp,p->k", r[:, 1:, 2, 0], weights)
-        invert_from_surface = r[:, 0, 2, 1]
-        rel = np.abs(surface_from_invert / invert_from_surface - 1)
+    for rel in reciprocity_errors(m, 10.0, [40.0, 80.0], [0.0, 0.4, 1.1]):
         assert np.all(rel < 0.02), rel
 
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from febe_reciprocity import reciprocity_errors
 from railvib.ground import Layer, LayeredHalfspace, bem25d
 from railvib.ground import febe25d as fb
 
@@ -118,28 +119,6 @@ test_fe_block_and_be_half_space_surface_receptance_integrated = pytest.mark.slow
     test_fe_block_and_be_half_space_surface_receptance_integrated)
 
 
-def _reciprocity(model, y_rec):
-    """(surface from load, load from surface) per wavenumber: the vertical response at
-    the BE end node a nearest y_rec to the unit load at the model's load node, and the
-    load node's response to the BE point load at a (applied as N_a / w_a, so its
-    reciprocal is the displacement weighted by T_ab / w_a)."""
-    ms = model.mesh
-    ends = np.unique(ms.elements[:, [0, 2]])
-    ends = ends[np.abs(ms.nodes[ends, 1]) < 1e-9]
-    a = int(ends[np.argmin(np.abs(ms.nodes[ends, 0] - y_rec))])
-    els = [e for e in range(ms.elements.shape[0]) if a in (ms.elements[e, 0], ms.elements[e, 2])]
-    outs = [("fe", model.load_node, 0.0, 0.0)]
-    weights = []
-    for e in els:
-        tm = np.array([[4, 2, -1], [2, 16, 2], [-1, 2, 4]]) * ms.element_lengths[e] / 30.0
-        ka = list(ms.elements[e]).index(a)
-        for kb in range(3):
-            outs.append(("be", e, float([-1.0, 0.0, 1.0][kb]), 0.0))
-            weights.append(tm[ka, kb])
-    weights = np.array(weights) / np.sum(weights)
-    return outs, [("fe", model.load_node, 2), ("be", a, 2)], weights
-
-
 @pytest.mark.parametrize("which", ["block", "embankment"])
 def test_reciprocity_with_fe_regions_at_the_surface(which):
     """Load at the FE load node / receiver on the BE surface at 10 m, and back: per
@@ -150,14 +129,7 @@ def test_reciprocity_with_fe_regions_at_the_surface(which):
         model = fb.embankment(3.0, 1.5, 1.5, fb.SolidMaterial(young=2e8, poisson=0.3, density=1900.0,
                                                               loss_factor=0.05),
                               SOIL, element_length=H, surface_width=40.0)
-    outs, loads, weights = _reciprocity(model, 10.0)
-    f = np.array([20.0, 60.0])
-    k = np.array([0.0, 0.5, 1.5])
-    raw, _ = model._solve(f, [k] * f.size, outs, loads)
-    for r in raw:
-        surface_from_load = np.einsum("kp,p->k", r[:, 1:, 2, 0], weights)
-        load_from_surface = r[:, 0, 2, 1]
-        rel = np.abs(surface_from_load / load_from_surface - 1)
+    for rel in reciprocity_errors(model, 10.0, [20.0, 60.0], [0.0, 0.5, 1.5]):
         print(which, rel)
         assert np.all(rel < 0.02), rel
 

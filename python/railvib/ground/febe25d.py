@@ -1119,6 +1119,14 @@ def _circle_points(radius: float, n_points: int, z_axis: float) -> np.ndarray:
     return np.column_stack([-radius * np.sin(th), z_axis + radius * np.cos(th)])
 
 
+def _check_materials(**named) -> None:
+    """Each ``name=(value, cls)``: value must be a ``cls`` (SolidMaterial for the FE, Layer
+    for the BE soil), else a ValueError naming the parameter."""
+    for name, (value, cls) in named.items():
+        if not isinstance(value, cls):
+            v._fail(name, value, "must be a railvib.ground.Layer" if cls is Layer else f"must be a {cls.__name__}")
+
+
 def _elements_around(n_around) -> int:
     """``n_around``, the elements round a circular FE-BE interface, checked (>= MIN_ELEMENTS_AROUND)."""
     n = v.positive_int("n_around", n_around)
@@ -1244,8 +1252,7 @@ def lined_tunnel(inner_radius: float, thickness: float, lining: SolidMaterial, s
     h = v.positive("thickness", thickness)
     n_around = _elements_around(n_around)
     n_through = v.positive_int("n_through", n_through)
-    if not isinstance(soil, Layer):
-        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    _check_materials(soil=(soil, Layer))
     mats = (lining,) * n_through if ring_materials is None else tuple(ring_materials)
     if len(mats) != n_through or not all(isinstance(m, SolidMaterial) for m in mats):
         v._fail("ring_materials", ring_materials, f"must be {n_through} SolidMaterial (one per element ring)")
@@ -1393,10 +1400,7 @@ def box_tunnel(width: float, height: float, wall_thickness: float, roof_thicknes
         v._fail("wall_thickness", tw, f"must be < width / 2 = {w / 2:g} m")
     if not tr + tf < h:
         v._fail("roof_thickness", tr, f"roof + floor must be < height = {h:g} m (floor {tf:g} m)")
-    if not isinstance(lining, SolidMaterial):
-        v._fail("lining", lining, "must be a SolidMaterial")
-    if not isinstance(soil, Layer):
-        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    _check_materials(lining=(lining, SolidMaterial), soil=(soil, Layer))
     n_around = _elements_around(n_around)
     n_soil = v.positive_int("n_soil", n_soil)
     half_diagonal = 0.5 * math.hypot(w, h)
@@ -1521,10 +1525,7 @@ def surface_block(width: float, depth: float, material: SolidMaterial, soil, ele
     w = v.positive("width", width)
     dep = v.positive("depth", depth)
     le = v.positive("element_length", element_length)
-    if not isinstance(material, SolidMaterial):
-        v._fail("material", material, "must be a SolidMaterial")
-    if not isinstance(soil, Layer):
-        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    _check_materials(material=(material, SolidMaterial), soil=(soil, Layer))
     ld = v.non_negative("load_depth", load_depth)
     if not ld < dep:
         v._fail("load_depth", load_depth, f"must be in [0, {dep:g}) m (inside the block)")
@@ -1574,10 +1575,7 @@ def embankment(crest_width: float, height: float, slope: float, material: SolidM
     h = v.positive("height", height)
     s = v.positive("slope", slope)
     le = v.positive("element_length", element_length)
-    if not isinstance(material, SolidMaterial):
-        v._fail("material", material, "must be a SolidMaterial")
-    if not isinstance(soil, Layer):
-        v._fail("soil", soil, "must be a railvib.ground.Layer")
+    _check_materials(material=(material, SolidMaterial), soil=(soil, Layer))
     half_base = 0.5 * wc + s * h
     n_y = 2 * max(1, int(math.ceil(2 * half_base / (2 * le) - 1e-9)))
     n_z = max(1, int(math.ceil(h / le - 1e-9))) if n_height is None else v.positive_int("n_height", n_height)

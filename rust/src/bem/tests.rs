@@ -92,18 +92,8 @@ fn bem_rigid_body_closed_circle() {
             let th = 2.0 * PI * i as f64 / nn as f64;
             [rad * th.cos(), rad * th.sin()]
         }).collect();
-        let elements: Vec<[usize; 3]> = (0..ne).map(|e| [2 * e, 2 * e + 1, (2 * e + 2) % nn]).collect();
         // normal of element 0 at start: tau = (0, 1) -> n = (1, 0): outward. So no flip = interior domain.
-        let pb = Problem {
-            nodes,
-            elements,
-            domains: vec![DomainSpec { material: Material { loss_factor: 0.0, ..soft() }, elements: (0..ne).map(|e| (e, flip)).collect() }],
-            bc: vec![[Bc::FREE; 3]; nn],
-            truncated_ends: vec![],
-            loads: vec![],
-            outputs: vec![],
-        };
-        let model = Model::new(pb).unwrap();
+        let model = Model::new(closed_boundary(nodes, flip)).unwrap();
         let h = model.debug_h_row_sums(2.0 * PI * 0.01, 0.0);
         let mut worst: f64 = 0.0;
         for v in &h {
@@ -175,6 +165,13 @@ fn square(per_side: usize, flip: bool) -> Problem {
             nodes.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
         }
     }
+    closed_boundary(nodes, flip)
+}
+
+/// A closed boundary through `nodes` (an even number, in order; element e is
+/// nodes 2e, 2e + 1, 2e + 2, the last closing on node 0), one undamped
+/// domain of the soft soil (elements flipped with `flip`), no loads.
+fn closed_boundary(nodes: Vec<[f64; 2]>, flip: bool) -> Problem {
     let nn = nodes.len();
     let ne = nn / 2;
     let elements: Vec<[usize; 3]> = (0..ne).map(|e| [2 * e, 2 * e + 1, (2 * e + 2) % nn]).collect();
