@@ -55,3 +55,29 @@ def test_the_size_limit_evicts_the_least_recently_used(tmp_path, passby):
     assert (tmp_path / "passby-new.npz").exists()
     with pytest.raises(ValueError, match="max_bytes"):
         StudyCache(tmp_path, max_bytes=0)
+
+
+def test_a_failed_write_is_said_once_and_leaves_no_entry_and_no_temporary_file(tmp_path, passby, monkeypatch):
+    # a full disk while writing: the study goes on without the entry (the payload's
+    # write fails after its temporary file was opened, so that file must be removed)
+    import railvib.cache
+
+    real_open = railvib.cache.os.fdopen
+
+    def failing_fdopen(fd, mode, **kw):
+        fh = real_open(fd, mode, **kw)
+        fh.write = lambda *a: (_ for _ in ()).throw(OSError(28, "No space left on device"))
+        return fh
+
+    monkeypatch.setattr(railvib.cache.os, "fdopen", failing_fdopen)
+    c = StudyCache(tmp_path)
+    railvib.cache._CACHE_WARNED.clear()
+    with pytest.warns(RuntimeWarning, match="case cache entry .* could not be written .No space left"):
+        c.put_case("k2", {"levels": [1.0, 2.0]})
+    with pytest.warns(RuntimeWarning, match="pass-by cache entry .* could not be written"):
+        c.put_passby("k3", passby)
+    with pytest.warns(RuntimeWarning, match="ground cache entry .* could not be written"):
+        c.put("k4", np.ones(3, complex))
+    monkeypatch.undo()
+    assert c.get_case("k2") is None and StudyCache(tmp_path).get_passby("k3") is None
+    assert not list(tmp_path.iterdir()), list(tmp_path.iterdir())

@@ -179,7 +179,8 @@ class StudyCache(GroundCache):
             self._passbys[key] = passby
             return
         data, record = paths
-        try:
+
+        def write() -> None:
             # the payload first, then its record (an entry without a record is not read)
             with atomic_file(data, "wb") as fh:
                 passby.save(fh)
@@ -188,9 +189,16 @@ class StudyCache(GroundCache):
                    "inputs": _plain(inputs or {})}
             with atomic_file(record, "w") as fh:
                 json.dump(rec, fh)
+        self._store("pass-by", data, write)
+
+    def _store(self, what: str, path: Path, write) -> None:
+        """``write()`` an entry (``what`` at ``path``) and keep to the size limit; a failed
+        write is said once and the study goes on without the entry."""
+        try:
+            write()
         except OSError as exc:
-            _warn_cache_once(data, f"pass-by cache entry {data}: could not be written "
-                                          f"({exc.strerror or exc}); the study goes on without it")
+            _warn_cache_once(path, f"{what} cache entry {path}: could not be written "
+                                   f"({exc.strerror or exc}); the study goes on without it")
             return
         self._evict()
 
@@ -222,14 +230,11 @@ class StudyCache(GroundCache):
             return
         rec = {"format": self.PASSBY_FORMAT, "key": key, "railvib_version": __version__,
                "sha256": _payload_sha256(result), "result": result}
-        try:
+
+        def write() -> None:
             with atomic_file(path, "w") as fh:
                 json.dump(rec, fh)
-        except OSError as exc:
-            _warn_cache_once(path, f"case cache entry {path}: could not be written "
-                                          f"({exc.strerror or exc}); the study goes on without it")
-            return
-        self._evict()
+        self._store("case", path, write)
 
     # -- size limit -------------------------------------------------------------------------
     @staticmethod
