@@ -64,6 +64,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
@@ -415,7 +416,7 @@ def _dofs(name: str, section: Section, items) -> list:
     return out
 
 
-def forced_response(section: Section, f, wavenumbers, loads, outputs) -> np.ndarray:
+def forced_response(section: Section, f: ArrayLike, wavenumbers: ArrayLike, loads, outputs) -> np.ndarray:
     """Displacement amplitudes U(k) at ``outputs`` for unit forces at ``loads``.
 
     Parameters
@@ -449,7 +450,8 @@ def forced_response(section: Section, f, wavenumbers, loads, outputs) -> np.ndar
     return np.stack([r.reshape(k.shape[1], len(outputs), len(loads)) for r in res])
 
 
-def receptance(section: Section, f, load, response, x=0.0, wavenumbers=None) -> np.ndarray:
+def receptance(section: Section, f: ArrayLike, load, response, x: ArrayLike = 0.0,
+               wavenumbers: ArrayLike | None = None) -> np.ndarray:
     """Receptance (m/N) along the track by the inverse Fourier transform.
 
     ``u(x) = 1/(2 pi) int U(k) exp(-1j k x) dk`` over k >= 0 with
@@ -492,7 +494,7 @@ def receptance(section: Section, f, load, response, x=0.0, wavenumbers=None) -> 
     return 0.5 * np.sum((integrand[:, 1:] + integrand[:, :-1]) * dk, axis=1) / (2 * np.pi)
 
 
-def dispersion_frequencies(section: Section, wavenumbers) -> list:
+def dispersion_frequencies(section: Section, wavenumbers: ArrayLike) -> list:
     """Frequencies (Hz) of the free waves of each real wavenumber (rad/m).
 
     The eigenvalues omega^2 of ``(K0 + 1j k K1 + k^2 K2 + k^4 K4) q = omega^2 M q``
@@ -511,7 +513,7 @@ def dispersion_frequencies(section: Section, wavenumbers) -> list:
     return out
 
 
-def dispersion_wavenumbers(section: Section, f) -> list:
+def dispersion_wavenumbers(section: Section, f: ArrayLike) -> list:
     """Complex wavenumbers (rad/m) of the free waves at each frequency (Hz).
 
     The finite eigenvalues k of ``(K0 - omega^2 M + 1j k K1 + k^2 K2 + k^4 K4) q = 0``
@@ -544,7 +546,7 @@ def plate_strip_cut_on_frequencies(width: float, thickness: float, material: Sol
     return (m * np.pi / v.positive("width", width)) ** 2 * np.sqrt(d / mass) / (2 * np.pi)
 
 
-def plate_strip_mobility(f, width: float, thickness: float, material: SolidMaterial, y0: float,
+def plate_strip_mobility(f: ArrayLike, width: float, thickness: float, material: SolidMaterial, y0: float,
                          x: float = 0.0, y: float | None = None, n_modes: int = 2000) -> np.ndarray:
     """Mobility (m/s/N) of the simply supported thin plate strip (thesis eqs. B.10 / C.16).
 
@@ -955,7 +957,8 @@ class Model(GroundModel):
             u = u * _PARITY[:, None].T * _PARITY[_AXES["z"]]
         return u[:len(fe)], u[len(fe):]
 
-    def response_fk(self, f, k, x_unused=None, y=0.0, component: str = "zz", z=None):
+    def response_fk(self, f: ArrayLike, k: ArrayLike, x_unused=None, y: ArrayLike = 0.0, component: str = "zz",
+                    z: ArrayLike | None = None):
         """Raw U(f, k) (m^2/N) at receivers (y, z) per unit load at the load node; shape (n_f, n_k, n_points)."""
         comp = v.one_of("component", component, CARTESIAN_COMPONENTS)
         freq = v.frequencies("f", f)
@@ -966,7 +969,8 @@ class Model(GroundModel):
         par = _PARITY[_AXES[comp[0]]] * _PARITY[_AXES[comp[1]]]
         return np.stack([np.where((kk < 0)[:, None], par, 1.0) * r[:, :, _AXES[comp[0]], 0] for r in raw])
 
-    def transfer_receptance(self, f, x, y, component: str = "zz", z=None, wavenumbers=None,
+    def transfer_receptance(self, f: ArrayLike, x: ArrayLike, y: ArrayLike, component: str = "zz",
+                            z: ArrayLike | None = None, wavenumbers=None,
                             return_info: bool = False):
         """Transfer receptance (m/N) from the unit point load at the load node (x = 0).
 
