@@ -16,6 +16,7 @@ import pytest
 from febe_reciprocity import reciprocity_errors
 from railvib.ground import Layer, bem25d
 from railvib.ground import febe25d as fb
+from railvib.ground import febe_sections
 
 SOIL = Layer(None, cp=600.0, cs=300.0, rho=2000.0, loss_factor=0.1)
 SOIL_FE = fb.SolidMaterial.from_wave_speeds(SOIL.cp, SOIL.cs, SOIL.rho, SOIL.loss_factor)
@@ -31,7 +32,7 @@ def _cavity_be(radius, n_around, depth=None, surface_element_length=0.5, surface
     th = np.pi * np.arange(2 * n_around) / n_around
     z_axis = 0.0 if depth is None else depth
     pts = np.column_stack([-radius * np.sin(th), z_axis + radius * np.cos(th)])
-    el, fl = fb._circle_be(pts, (0.0, z_axis))
+    el, fl = febe_sections._circle_be(pts, (0.0, z_axis))
     if depth is None:
         mesh = bem25d.Mesh(pts, el, ((np.arange(el.shape[0]), fl),))
         model = bem25d.Model(mesh, (SOIL,), bem25d.BoundaryConditions.free(pts.shape[0]), load_node=0,
