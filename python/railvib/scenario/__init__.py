@@ -62,16 +62,15 @@ from railvib.scenario.docs import reference_markdown
 from railvib.scenario.load import (_BUILTIN_DIR, _parse, _read_scenario_file, builtin_scenario,
                                    builtin_scenario_names, list_presets, load_scenario)
 from railvib.scenario.parse import _validate
-from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, BEM_WIDTH_MARGIN, CAR_FIELDS,
-                                     CRITERIA, GROUND_FIELDS, GROUND_MODELS, GROUND_TABLES,
-                                     JOINT_FIELDS, LAYER_FIELDS, OUTPUT_FIELDS, PAD_FIELDS,
-                                     RAIL_FIELDS, RECEIVER_POINT_FIELDS, RECEIVER_SET_FIELDS,
-                                     REFERENCE_VELOCITIES, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
-                                     ROUGHNESS_PRESETS, SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS,
-                                     TOP_FIELDS, TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES,
-                                     TRAIN_FIELDS, TRAIN_PRESETS, TRAIN_TABLES, AnalysisSpec, CarSpec,
-                                     Field, GroundSpec, JointSpec, LayerSpec, OutputSpec, PadSpec,
-                                     RailSpec, ReceiverSpec, RoughnessSpec, Scenario, SleeperSpec,
+from railvib.scenario.schema import (ANALYSIS_FIELDS, AXISYMMETRIC_MODELS, BEM_WIDTH_MARGIN, CAR_FIELDS, CRITERIA,
+                                     GROUND_FIELDS, GROUND_MODELS, GROUND_TABLES, JOINT_FIELDS, LAYER_FIELDS,
+                                     OUTPUT_FIELDS, PAD_FIELDS, RAIL_FIELDS, RECEIVER_POINT_FIELDS,
+                                     RECEIVER_SET_FIELDS, REFERENCE_VELOCITIES, REQUIRED_SECTIONS, ROUGHNESS_FIELDS,
+                                     ROUGHNESS_PRESETS, SECTIONS, SLEEPER_FIELDS, SUPPORT_FIELDS, TOP_FIELDS,
+                                     TRACK_FIELDS, TRACK_PRESETS, TRACK_TABLES, TRAIN_FIELDS, TRAIN_PRESETS,
+                                     TRAIN_TABLES)
+from railvib.scenario.schema import (AnalysisSpec, CarSpec, Field, GroundSpec, JointSpec, LayerSpec, OutputSpec,
+                                     PadSpec, RailSpec, ReceiverSpec, RoughnessSpec, Scenario, SleeperSpec,
                                      SupportSpec, TrackSpec, TrainSpec, _fmt, _ground_preset_names)
 from railvib.scenario.values import ScenarioError, _check_table, _Collector, _suggest
 from railvib.scenario.write import dict_to_toml, to_toml
