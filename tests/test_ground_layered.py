@@ -566,3 +566,15 @@ def test_product_integration_matches_the_direct_transform_where_panels_merge(mon
             scale = np.abs(direct[comp]).max(axis=1, keepdims=True)
             err = np.abs(fast[comp][sel] - direct[comp]) / scale
             assert err.max() < 2e-6, (name, f0, comp, a, depth, err.max())
+
+
+def test_a_buried_point_load_on_its_axis_is_refused_naming_r():
+    # r = 0 under a buried point load was a ZeroDivisionError in the wavenumber grid
+    from railvib.ground import Layer, LayeredHalfspace
+
+    g = LayeredHalfspace([Layer(None, 300.0, 150.0, 1800.0, 0.05)])
+    with pytest.raises(ValueError, match=r"^r = .*r = 0 needs load_radius > 0.*1e-3 m"):
+        g.surface_receptance([10.0], [0.0, 5.0], load_depth=2.0)
+    near = g.surface_receptance([10.0], [1e-3], load_depth=2.0)
+    disc = g.surface_receptance([10.0], [0.0], load_depth=2.0, load_radius=0.05)
+    assert np.all(np.isfinite(near)) and abs(20 * np.log10(abs(near[0, 0] / disc[0, 0]))) < 0.1

@@ -411,8 +411,11 @@ class LayeredHalfspace(GroundModel):
         a = v.non_negative("load_radius", load_radius)
         res = v.in_range("k_resolution", k_resolution, 0.25, 64.0)
         rng = v.in_range("k_range", k_range, 0.25, 64.0)
-        if a == 0.0 and zl == zr and np.any(rr == 0.0):
-            v._fail("r", v._short(rr), "r = 0 is singular for a point load: use load_radius > 0")
+        if a == 0.0 and np.any(rr == 0.0):
+            v._fail("r", v._short(rr), "r = 0 is singular for a point load: use load_radius > 0" if zl == zr else
+                    "r = 0 needs load_radius > 0: the point load's transform is evaluated by Hankel "
+                    "functions, singular on the load axis (the response on the axis of a buried point "
+                    "load is finite: take r = 1e-3 m)")
         if zl == zr and zl > 0.0:
             raise NotImplementedError(
                 "coincident buried load and receiver depths (load_depth == receiver_depth > 0) "
