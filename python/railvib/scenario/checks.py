@@ -224,8 +224,11 @@ def map_memory(size: RunSize) -> MemoryStage:
 def memory_estimate(size: RunSize) -> tuple[float, tuple[MemoryStage, ...]]:
     """Peak memory of a run, bytes, and its stages.  What a stage holds stays alive to the
     end (the pass-by through the coupling, the spectra through the ground evaluation), so
-    the peak is the interpreter and libraries, everything held, and the largest work array."""
-    stages = (time_domain_memory(size), coupling_memory(size), ground_memory(size), map_memory(size))
+    the peak is the interpreter and libraries, everything held, and the largest work array.
+    A vibration map ([receivers.grid]) is a fourth stage."""
+    stages: tuple[MemoryStage, ...] = (time_domain_memory(size), coupling_memory(size), ground_memory(size))
+    if size.n_map_receivers:
+        stages += (map_memory(size),)
     return (_BASE_BYTES + sum(st.held for st in stages) + max(st.transient for st in stages),
             stages)
 
