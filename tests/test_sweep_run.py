@@ -264,9 +264,12 @@ def test_realisations_average_as_the_averaged_cross_spectral_matrix(base, client
     psd = hybrid.receiver_psd(None, r0.mobility, S_FF=S, method="full")
     levels = hybrid.band_velocity_levels(r0.frequency, psd, r0.bands, r0.reference)
     levels += hybrid.passage_time_correction_db(r0.duration, runs[0].built.train.length, 13.9)
-    # (a mean of the dB levels instead would be off by 0.018 dB in one band here)
-    assert np.max(np.abs(row0["band_levels"] - levels[0])) < 1e-6
-    assert np.max(np.abs(row1["band_levels"] - levels[1])) < 1e-6
+    # (a mean of the dB levels instead would be off by 0.018 dB in one band here).  The
+    # study evaluates its ground 8 frequencies per block, a plain run 64: the shared
+    # wavenumber grids differ, which moves the levels by up to 3e-6 dB (measured), so the
+    # check is to 1e-4 dB, still 180 times finer than the wrong average.
+    assert np.max(np.abs(row0["band_levels"] - levels[0])) < 1e-4
+    assert np.max(np.abs(row1["band_levels"] - levels[1])) < 1e-4
     assert row0["overall_min_db"] <= row0["overall_level_db"] <= row0["overall_max_db"]
     assert (tmp_path / "out" / "realisations.csv").is_file()
 
