@@ -10,7 +10,6 @@ from railvib import hybrid, maps, plots, run, scenario
 from railvib.report import data as report_data
 from railvib.ground.base import GroundModel
 
-from small_scenario import SMALL  # noqa: E402 (tests/ is on the path)
 
 
 class WaveGround(GroundModel):

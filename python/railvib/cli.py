@@ -31,8 +31,6 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
 __all__ = ["main", "build_parser"]
 
 EXIT_OK = 0

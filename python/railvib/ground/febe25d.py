@@ -58,7 +58,6 @@ Not yet available: the mirror symmetry in the coupled solve.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -68,7 +67,7 @@ from numpy.typing import ArrayLike
 
 from railvib import _validate as v
 from railvib.ground.base import CARTESIAN_COMPONENTS, GroundModel, surface_points
-from railvib.ground.layered import Layer, rayleigh_speed
+from railvib.ground.layered import rayleigh_speed
 
 if TYPE_CHECKING:
     from railvib.ground.bem25d import BoundaryConditions, Mesh
