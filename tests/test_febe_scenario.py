@@ -144,6 +144,32 @@ def test_scenario_frequency_step_reaches_the_coupling():
     assert coupling_options(s, _Built(), None)["ground_frequency_step"] == 6.0
 
 
+def test_a_tunnel_without_frequency_step_is_evaluated_on_the_fe_be_default_grid():
+    """Without ground.frequency_step an FE-BE tunnel is evaluated on the grid of a phase
+    change of 0.4 pi of the slowest wave (0.9 x 309 m/s) over the farthest path from the
+    invert (12.75 m deep) to a receiver (40 m along, 10 m across): about 1.3 Hz, not at
+    each of the analysis frequencies (a minute or more each); ``railvib check`` says so.  A
+    layered ground keeps its automatic rule (None)."""
+    from railvib.inspect_inputs import resolved_inputs
+    from railvib.run import coupling_options
+
+    s = sc.load_scenario(edit("frequency_step = 6.0\n", ""))
+    assert s.ground.frequency_step is None
+    built = sc.build(s)
+
+    class _PassBy:
+        sleeper_positions = np.linspace(0.0, 80.0, 134)
+
+    step = coupling_options(s, built, _PassBy())["ground_frequency_step"]
+    expected = 0.2 * 0.9 * 309.0 / np.sqrt(40.0**2 + 10.0**2 + 12.75**2)
+    assert step == pytest.approx(expected, rel=1e-9) and 1.2 < step < 1.4, step
+    text = "\n".join(resolved_inputs(s))
+    line = next(x for x in text.splitlines() if "ground frequency grid" in x)
+    assert "the FE-BE default" in line and "step 1.2" in line, line
+    layered = sc.load_scenario(small_scenario.SMALL)
+    assert coupling_options(layered, sc.build(layered), _PassBy())["ground_frequency_step"] is None
+
+
 @pytest.mark.slow
 def test_tunnel_scenario_runs_end_to_end(tmp_path):
     """``railvib run`` of the tunnel: the report folder is written, the levels are finite

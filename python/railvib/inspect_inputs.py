@@ -174,11 +174,15 @@ def _derived(built) -> tuple[list[str], list[str]]:
         n_f = int(round((bands.upper[-1] - bands.lower[0]) * record))
         xs = np.arange(n_spacings + 1) * track.sleeper_spacing
         far = max(float(np.max(np.hypot(x - xs, y))) for x, y in built.receiver_xy)
+        step = sc.ground_frequency_step(s.ground, ground, far)
         grid = hybrid.ground_frequency_grid(np.linspace(bands.lower[0], bands.upper[-1], max(n_f, 2)),
-                                            far, slowest, s.ground.frequency_step)
+                                            far, slowest, step)
+        tunnel_default = s.ground.model == "febe25d" and s.ground.frequency_step is None
         lines.append("    ground frequency grid = " + (
             "every analysis frequency" if grid is None
-            else f"{grid.size} frequencies, step {grid[1] - grid[0]:.4g} Hz (interpolated between them)"))
+            else f"{grid.size} frequencies, step {grid[1] - grid[0]:.4g} Hz (interpolated between them)")
+            + (": the FE-BE default (a phase change of 0.4 pi of the slowest wave over the farthest path "
+               "from the load point; ground.frequency_step sets another)" if tunnel_default else ""))
         lines.append(f"    slowest wave speed = {slowest:.4g} m/s, farthest sleeper-receiver distance "
                      f"{far:.4g} m")
     found = []

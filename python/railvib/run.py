@@ -278,12 +278,34 @@ def _ground_grid_caveat(built, response: hybrid.ReceiverResponse) -> str | None:
     text = (f"the ground was evaluated at {grid.size} frequencies (step {step:.3g} Hz) and interpolated in "
             f"log-magnitude and unwrapped phase to the {f.size} lines of the force spectra "
             f"(step {f[1] - f[0]:.3g} Hz)")
+    if built.scenario.ground.model == "febe25d" and built.scenario.ground.frequency_step is None:
+        return text + ("; the default step of an FE-BE tunnel: the phase of the slowest wave "
+                       f"({slowest:.4g} m/s) changes by 0.4 pi between evaluated frequencies over the farthest "
+                       "path from the load point to a receiver (ground.frequency_step sets another)")
     if r.inputs.get("ground_frequency_step") is not None:
         return text + "; the step was set by the caller"
     return text + (f"; the step keeps the phase change of the slowest wave ({slowest:.4g} m/s) over the "
                    f"farthest sleeper ({float(np.max(dist)):.3g} m) below 0.4 pi between evaluated "
                    "frequencies (measured on the two-layer ground: 0.25 Hz steps keep the interpolation "
                    "error below 0.2 % of the largest sleeper mobility)")
+
+
+def _ground_frequency_step(scenario, built, passby) -> float | None:
+    """The scenario's ground frequency step (railvib.scenario.ground_frequency_step: the
+    given one, or an FE-BE tunnel's default over the farthest sleeper of the pass-by from
+    the receivers and the map's grid corners)."""
+    from railvib import scenario as sc
+
+    spec = scenario.ground
+    if spec.frequency_step is not None or spec.model != "febe25d" or passby is None:
+        return spec.frequency_step
+    pts = np.array(built.receiver_xy, dtype=float).reshape(-1, 2)
+    g = scenario.receiver_grid
+    if g is not None:
+        pts = np.vstack([pts, [(x, y) for x in (min(g.x), max(g.x)) for y in (min(g.y), max(g.y))]])
+    xs = np.asarray(passby.sleeper_positions, dtype=float)
+    far = float(np.max(np.hypot(pts[:, None, 0] - xs[None, [0, -1]], pts[:, None, 1])))
+    return sc.ground_frequency_step(spec, built.ground, far)
 
 
 def coupling_options(scenario, built, passby) -> dict:
@@ -300,7 +322,7 @@ def coupling_options(scenario, built, passby) -> dict:
             "train_length": built.train.length, "speed": built.speed, "duration": duration,
             "ground_options": {"load_radius": a.disc_radius} if a.disc_radius else None,
             "force_copies_before": a.force_copies_before, "force_copies_after": a.force_copies_after,
-            "ground_frequency_step": scenario.ground.frequency_step,
+            "ground_frequency_step": _ground_frequency_step(scenario, built, passby),
             # every receiver of a scenario keeps its velocity history (the report and the
             # history criteria use them; a scenario lists its receivers one by one)
             "velocity_receivers": np.arange(len(built.receiver_xy))}

@@ -54,7 +54,7 @@ from __future__ import annotations
 
 from railvib.scenario.build import (BuiltScenario, _bem_mesh_size, _bem_top_frequency, _build_ground,
                                     _build_joint, _build_layer, _build_roughness, _build_track,
-                                    _build_train, _layered_ground, build)
+                                    _build_train, _layered_ground, build, ground_frequency_step)
 from railvib.scenario.checks import (RAYLEIGH_WARNING_FRACTION, MemoryStage, RunSize, _check_bem_mesh,
                                      _check_run_inputs, _run_size, available_memory, coupling_memory,
                                      ground_memory, memory_estimate, time_domain_memory)

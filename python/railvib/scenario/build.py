@@ -9,6 +9,7 @@ loader runs to check a section with the constructors of :mod:`railvib.track`,
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -276,6 +277,33 @@ class BuiltScenario:
                 "roughness": self.roughness, "joint": self.joint, "dt": a.dt,
                 "duration": a.duration, "track_length": a.track_length,
                 "seed": self.scenario.roughness.seed}
+
+
+#: The phase change (rad) of the slowest wave between the frequencies at which an FE-BE
+#: tunnel is evaluated by default (the phase rule of railvib.hybrid.ground_frequency_grid).
+TUNNEL_PHASE_STEP = 0.4 * math.pi
+
+
+def ground_frequency_step(spec: GroundSpec, ground, max_distance: float) -> float | None:
+    """The step (Hz) of the frequency grid on which a scenario's ground is evaluated.
+
+    ``ground.frequency_step`` when given.  For an FE-BE tunnel (``model =
+    'febe25d'``) without it: the step at which the slowest wave of ``ground``
+    (its ``slowest_wave_speed``, m/s) changes phase by ``TUNNEL_PHASE_STEP``
+    over the farthest path from the tunnel's load point to a receiver,
+    ``hypot(max_distance, load depth)`` (``max_distance``: the farthest
+    horizontal sleeper-receiver distance, m): the rule of
+    :func:`railvib.hybrid.ground_frequency_grid` without its 0.25 Hz cap, and
+    used at any number of analysis frequencies, since each frequency of an
+    FE-BE ground costs minutes (a PiP tunnel 20 m deep, receivers 20 m across
+    50 m along the track: about 0.95 Hz).  None otherwise (the automatic rule).
+    """
+    if spec.frequency_step is not None or spec.model != "febe25d":
+        return spec.frequency_step
+    load_y, load_z = ground.section.nodes[ground.load_node]
+    depth = 0.0 if ground.full_space else float(load_z) - float(ground.surface_depth)
+    path = math.hypot(max_distance, depth)
+    return TUNNEL_PHASE_STEP / (2 * math.pi) * float(ground.slowest_wave_speed) / max(path, 1e-9)
 
 
 def build(scenario: Scenario, *, train: bool = True) -> BuiltScenario:

@@ -503,7 +503,12 @@ class GroundSpec:
                                           "(railvib.hybrid.ground_frequency_grid; 0: every frequency); "
                                           "a coarse step makes an FE-BE tunnel affordable",
                                           default_text="automatic (the phase rule of "
-                                          "railvib.hybrid.ground_frequency_grid)")
+                                          "railvib.hybrid.ground_frequency_grid); for model = "
+                                          "'febe25d' a phase change of 0.4 pi of the slowest wave "
+                                          "over the farthest path from the load point to a "
+                                          "receiver, at any number of frequencies and without the "
+                                          "0.25 Hz cap (railvib.scenario.ground_frequency_step: "
+                                          "about 1 Hz for a tunnel 20 m deep)")
 
 
 @dataclass(frozen=True, kw_only=True)
