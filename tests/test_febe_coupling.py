@@ -105,19 +105,36 @@ def test_fe_ring_of_soil_under_a_free_surface_matches_the_be_half_space_per_wave
             assert np.all(np.abs(ph) < 3.0), (fr, comp, ph)
 
 
+@pytest.mark.slow
 def test_reciprocity_between_the_invert_and_the_surface():
     """Tunnel in a half-space: the vertical surface response at 10 m to a unit vertical
     force at the invert equals the invert's vertical response to a unit force at that
-    surface point, per wavenumber (zz is even in k).  Measured: 0.5-1.1 % (the collocation
-    BE with edge elements is reciprocal only to its discretisation error); checked at 2 %.  The BE load is the
+    surface point, per wavenumber (zz is even in k), within 1 %.  The BE load is the
     traction N_a / w_a, so its reciprocal is the displacement averaged with the same
-    weight, sum_b T_ab u_b / w_a (T_ab = int N_a N_b J of the two elements at a)."""
+    weight, sum_b T_ab u_b / w_a (T_ab = int N_a N_b J of the two elements at a).
+
+    The collocation BE is reciprocal only to its discretisation error.  Measured, max over
+    k = 0, 0.4, 1.1 rad/m (%), lining 32 elements around, surface 40 m wide:
+
+    ===================  ======  ======  =====  =====
+    surface element, m    0.3     0.2     0.15   0.1
+    ===================  ======  ======  =====  =====
+    40 Hz                 0.79    0.60    0.56   0.52
+    80 Hz                 1.09    0.79    0.64
+    ===================  ======  ======  =====  =====
+
+    At k = 1.1 rad/m, above the shear wavenumber at 40 Hz (the field decays across the
+    surface, its truncation does not matter), the error is first order in the surface
+    element length: 0.79, 0.53, 0.38, 0.24 %.  At the propagating wavenumbers the rest comes
+    from the truncated surface: 80 m instead of 40 m lowers k = 0 at 40 Hz from 0.67 to
+    0.37 %, and without the Rayleigh edge elements it is 6-7 %; 64 elements around the
+    lining instead of 32 change nothing (< 0.02 %).  The test is set at 0.2 m elements."""
     soil = Layer(None, cp=800.0, cs=400.0, rho=2000.0, loss_factor=0.1)
     lining = fb.SolidMaterial(young=30e9, poisson=0.25, density=2400.0, loss_factor=0.02)
-    m = fb.lined_tunnel(2.0, 0.3, lining, soil, n_around=32, depth=8.0, surface_element_length=0.3,
+    m = fb.lined_tunnel(2.0, 0.3, lining, soil, n_around=32, depth=8.0, surface_element_length=0.2,
                         surface_width=40.0)
     for rel in reciprocity_errors(m, 10.0, [40.0, 80.0], [0.0, 0.4, 1.1]):
-        assert np.all(rel < 0.02), rel
+        assert np.all(rel < 0.01), rel
 
 
 def test_interface_edges_must_match_fe_element_edges():
