@@ -85,3 +85,59 @@ def test_receivers_inside_the_structure_are_refused_not_taken_for_soil():
     model = pip_model(24)
     with pytest.raises(ValueError, match="inside the closed BE boundary but in no finite element"):
         model.transfer_receptance(np.array([20.0]), 0.0, 0.0, "zz", z=0.0)
+
+
+#: The surface receivers of the half-space comparison: above the tunnel axis and 10, 20 m aside.
+SURFACE_Y = np.array([0.0, 10.0, 20.0])
+
+
+def _surface_cases():
+    """Receptances (m/N) at the surface points SURFACE_Y (x = 0) per frequency of
+    HALF_SPACE_FREQUENCIES, for the unit vertical force at the invert of the PiP tunnel
+    (axis 20 m deep, invert 22.75 m): ``tunnel_half`` (FE-BE, the tunnel in the
+    half-space), ``tunnel_full`` (the independent full-space tunnel, the same points 20 m
+    above the axis), ``soil_half`` (no tunnel: the analytical half-space with the load
+    22.75 m deep) and ``soil_full`` (no tunnel, full space: Stokes)."""
+    from reference.stokes import full_space_green
+
+    from railvib.ground import LayeredHalfspace
+
+    f = np.array(HALF_SPACE_FREQUENCIES)
+    depth = 20.0 + 2.75
+    half = pip_model(24, depth=20.0, surface_element_length=1.0, surface_width=60.0)
+    tunnel_half = half.transfer_receptance(f, np.zeros(3), SURFACE_Y)
+    tunnel_full = pip.pip_reference_tunnel().transfer_receptance(f, np.zeros(3), SURFACE_Y, z=-20.0)
+    # r = 0 divides by zero in the Hankel grid of a buried load: 0.1 m off the axis (< 0.01 dB)
+    soil_half = LayeredHalfspace([SOIL]).surface_receptance(f, np.maximum(SURFACE_Y, 0.1), "zz",
+                                                            load_depth=depth)
+    soil_full = np.array([[full_space_green(fr, np.array([0.0, y, -depth]), SOIL.cp, SOIL.cs, SOIL.rho,
+                                            SOIL.loss_factor)[2, 2] for y in SURFACE_Y] for fr in f])
+    return tunnel_half, tunnel_full, soil_half, soil_full
+
+
+#: Frequencies of the half-space comparison, Hz (the 1 m surface elements of its mesh meet
+#: 8 nodes per shear wavelength up to 40 Hz).
+HALF_SPACE_FREQUENCIES = (10.0, 20.0, 40.0)
+
+
+@pytest.mark.slow
+def test_tunnel_in_a_half_space_against_the_full_space_tunnel_and_the_half_space_without_it():
+    """The PiP tunnel 20 m deep: vertical surface response above it and 10, 20 m aside.
+
+    (1) The free surface doubles the response above the tunnel: the half-space tunnel over
+    the full-space tunnel at the same point (20 m above the axis) is +6 dB (factor 2, the
+    incident and the reflected wave at normal incidence) within 1.5 dB at 10-40 Hz.
+    (2) At 10 and 20 Hz (shear wavelength 31 and 15 m, longer than the tunnel's 6 m) the
+    tunnel changes the half-space's response as it changes the full space's: the tunnel
+    over no tunnel in the half-space equals the same ratio in the full space within 2 dB
+    at 0, 10 and 20 m (the surface and the tunnel act independently; at 40 Hz, where the
+    full-space tunnel's lobes and shadows are sharper, they interact: up to 3.5 dB).
+    Measured with the preset's mesh (48 around, 0.5 m surface elements) in the note."""
+    th, tf, sh, sf = _surface_cases()
+    surface_factor = db(th, tf)
+    print("half / full tunnel, dB:\n", np.round(surface_factor, 2))
+    assert np.all(np.abs(surface_factor[:, 0] - 20 * np.log10(2.0)) < 1.5), surface_factor
+    in_half, in_full = db(th, sh), db(tf, sf)
+    print("tunnel / no tunnel, half-space and full space, dB:\n", np.round(in_half, 2), "\n", np.round(in_full, 2))
+    low = np.asarray(HALF_SPACE_FREQUENCIES) <= 20.0
+    assert np.all(np.abs(in_half[low] - in_full[low]) < 2.0), (in_half, in_full)

@@ -295,7 +295,7 @@ def ground_frequency_step(spec: GroundSpec, ground, max_distance: float) -> floa
     horizontal sleeper-receiver distance, m): the rule of
     :func:`railvib.hybrid.ground_frequency_grid` without its 0.25 Hz cap, and
     used at any number of analysis frequencies, since each frequency of an
-    FE-BE ground costs minutes (a PiP tunnel 20 m deep, receivers 20 m across
+    FE-BE ground costs minutes (a PiP tunnel 20 m deep, receivers 20 m across and
     50 m along the track: about 0.95 Hz).  None otherwise (the automatic rule).
     """
     if spec.frequency_step is not None or spec.model != "febe25d":
