@@ -151,7 +151,7 @@ def test_a_tunnel_without_frequency_step_is_evaluated_on_the_fe_be_default_grid(
     each of the analysis frequencies (a minute or more each); ``railvib check`` says so.  A
     layered ground keeps its automatic rule (None)."""
     from railvib.inspect_inputs import resolved_inputs
-    from railvib.run import coupling_options
+    from railvib.run import _ground_grid_caveat, coupling_options
 
     s = sc.load_scenario(edit("frequency_step = 6.0\n", ""))
     assert s.ground.frequency_step is None
@@ -168,6 +168,15 @@ def test_a_tunnel_without_frequency_step_is_evaluated_on_the_fe_be_default_grid(
     assert "the FE-BE default" in line and "step 1.2" in line, line
     layered = sc.load_scenario(small_scenario.SMALL)
     assert coupling_options(layered, sc.build(layered), _PassBy())["ground_frequency_step"] is None
+
+    class _Response:        # what the run's caveat reads of hybrid.ReceiverResponse
+        frequency = np.arange(3.5, 14.0, 0.05)
+        receivers = np.array([[40.0, 0.0], [40.0, 10.0]])
+        sleeper_positions = _PassBy.sleeper_positions
+        inputs = {"ground_frequency_step": step}
+
+    caveat = _ground_grid_caveat(built, _Response())
+    assert "step 1.29 Hz" in caveat and "the default step of an FE-BE tunnel" in caveat, caveat
 
 
 @pytest.mark.slow
