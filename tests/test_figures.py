@@ -96,3 +96,61 @@ def test_the_package_never_imports_pyplot_or_sets_the_backend():
     assert len(files) > 20
     misuse = {str(p.relative_to(PACKAGE)): m for p in files if (m := _matplotlib_misuse(p.read_text()))}
     assert misuse == {}
+
+
+def _laid_out_figure():
+    bands = spectra.third_octave_bands(4.0, 160.0)
+    return plots.band_levels(bands, {"a": np.linspace(40.0, 60.0, bands.centre.size)},
+                             ylabel="level (dB re 1e-9 m/s)", title="a constrained layout")
+
+
+def test_save_figure_draws_a_png_once_with_the_bytes_of_savefig(tmp_path, monkeypatch):
+    fig = _laid_out_figure()
+    canvas = fig.canvas
+    plots.save_figure(fig, tmp_path / "once.png", dpi=110)
+    assert fig.canvas is canvas and fig.dpi == 100.0  # the figure is left as it was
+    _laid_out_figure().savefig(tmp_path / "savefig.png", dpi=110)
+    assert (tmp_path / "once.png").read_bytes() == (tmp_path / "savefig.png").read_bytes()
+    draws = []
+    original = Figure.draw
+    monkeypatch.setattr(Figure, "draw", lambda self, renderer: draws.append(1) or original(self, renderer))
+    _laid_out_figure().savefig(tmp_path / "twice.png", dpi=110)
+    assert len(draws) == 2  # savefig's dry run for the layout, then the picture
+    draws.clear()
+    plots.save_figure(_laid_out_figure(), tmp_path / "once.png", dpi=110)
+    assert len(draws) == 1
+    plots.save_figure(_laid_out_figure(), tmp_path / "vector.pdf")  # other formats: savefig
+    assert (tmp_path / "vector.pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def test_the_display_envelope_keeps_every_blocks_extremes_and_draws_the_same_line(tmp_path):
+    from matplotlib import image
+
+    rng = np.random.default_rng(1)
+    t = np.arange(300_001) / 1e4
+    y = np.sin(2 * np.pi * 0.3 * t) * rng.standard_normal(t.size)
+    xe, ye = plots.display_envelope(t, y, bins=2000)
+    assert 3970 <= ye.size <= 4002 and (xe[0], xe[-1]) == (t[0], t[-1])
+    assert np.all(np.diff(xe) >= 0)
+    per_bin = -(-t.size // 2000)
+    n_blocks = -(-t.size // per_bin)
+    for k in (0, 777, n_blocks - 1):
+        block = y[k * per_bin:(k + 1) * per_bin]
+        inside = (xe >= t[k * per_bin]) & (xe <= t[min((k + 1) * per_bin, t.size) - 1])
+        assert ye[inside].max() == block.max() and ye[inside].min() == block.min()
+    short = np.arange(10.0)
+    assert plots.display_envelope(short, short)[1] is short  # short curves unchanged
+    # drawn 880 pixels wide (the report's figures): the same picture as every sample
+    pictures = []
+    for xs, ys, name in ((t, y, "all.png"), (xe, ye, "envelope.png")):
+        fig = plots.new_figure((8.0, 3.0))
+        fig.subplots(1, 1).plot(xs, ys, color="0.6", lw=0.6)
+        plots.save_figure(fig, tmp_path / name, dpi=110)
+        pictures.append(image.imread(tmp_path / name)[..., :3])
+    changed = np.abs(pictures[0] - pictures[1]).max(axis=-1)
+    assert changed.shape == (330, 880)
+    assert np.mean(changed > 0.25) < 1e-3, np.mean(changed > 0.25)
+    with pytest.raises(ValueError, match="bins"):
+        plots.display_envelope(t, y, bins=0)
+    with pytest.raises(ValueError, match="shapes"):
+        plots.display_envelope(t, y[:-1])

@@ -26,6 +26,7 @@ from railvib import spectra
 __all__ = [
     "new_figure",
     "save_figure",
+    "display_envelope",
     "frequency_response",
     "receptance",
     "mobility",
@@ -50,8 +51,64 @@ def new_figure(figsize=_FIGSIZE_ONE_PANEL, *,
 
 def save_figure(fig, path, *, dpi: float = 110) -> None:
     """Write ``fig`` to ``path`` (format from the suffix, e.g. ``.png``) at ``dpi``
-    dots per inch; the Agg renderer draws PNGs whatever the backend."""
-    fig.savefig(path, dpi=dpi)
+    dots per inch; the Agg renderer draws PNGs whatever the backend.
+
+    A PNG is drawn once, its layout (constrained layout) done inside that draw:
+    the same pixels as ``fig.savefig(path, dpi=dpi)``, which for a figure with a
+    layout engine draws it twice (a dry run to lay it out, then the picture).
+    Other formats, and savefig settings this does not reproduce (``savefig.bbox``,
+    face or edge colour, transparency), go through ``fig.savefig``.
+    """
+    import matplotlib
+
+    rc = matplotlib.rcParams
+    plain = (rc["savefig.bbox"] is None and rc["savefig.facecolor"] == "auto"
+             and rc["savefig.edgecolor"] == "auto" and not rc["savefig.transparent"])
+    if not (plain and str(path).lower().endswith(".png")):
+        fig.savefig(path, dpi=dpi)
+        return
+    from matplotlib import image
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas, figure_dpi = fig.canvas, fig.dpi
+    try:
+        agg = FigureCanvasAgg(fig)  # becomes fig.canvas until restored below
+        fig.dpi = dpi
+        agg.draw()
+        image.imsave(path, agg.buffer_rgba(), format="png", origin="upper", dpi=dpi)
+    finally:
+        fig.dpi = figure_dpi
+        fig.set_canvas(canvas)
+
+
+def display_envelope(x, y, bins: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+    """The points of a long sampled curve ``y(x)`` that a line drawing needs: in each
+    of ``bins`` consecutive blocks of samples its minimum and maximum, in the order
+    they occur, and the first and last sample.
+
+    A line through these points covers, block by block, the same range of values as
+    the line through every sample, so drawn at most about ``bins / 2`` pixels wide
+    it looks the same (a 22 s record at 23 kHz: 8 k points instead of 524 k, and
+    the figure draws several times faster).  Curves of at most ``4 bins`` samples
+    are returned unchanged.  ``x``, ``y``: 1-D arrays of one length.
+    """
+    x, y = np.asarray(x), np.asarray(y)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"x, y: shapes {x.shape} and {y.shape}, must be one length (n,)")
+    bins = int(bins)
+    if bins < 1:
+        raise ValueError(f"bins = {bins}: must be >= 1")
+    n = y.size
+    if n <= 4 * bins:
+        return x, y
+    per_bin = -(-n // bins)
+    bins = -(-n // per_bin)  # the last block is the only one padded (with the last sample)
+    blocks = np.concatenate([y, np.full(bins * per_bin - n, y[-1])]).reshape(bins, per_bin)
+    start = np.arange(bins) * per_bin
+    extremes = np.sort(np.column_stack([start + np.argmin(blocks, axis=1),
+                                        start + np.argmax(blocks, axis=1)]), axis=1).ravel()
+    keep = np.concatenate([[0], np.minimum(extremes, n - 1), [n - 1]])
+    return x[keep], y[keep]
 
 
 def _curves(name: str, curves: Mapping, n: int | None, dtype=float) -> dict:
