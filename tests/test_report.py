@@ -161,6 +161,25 @@ def test_figures_are_listed_with_captions_and_exist(cached_runs):
     assert "criterion:" not in page  # no code names as legends or captions
 
 
+def test_figures_drawn_in_worker_processes_are_the_files_drawn_in_this_process(cached_runs, tmp_path):
+    # The run wrote its report with a worker per core (the default); this process alone
+    # draws the same files, byte for byte, and the data files do not depend on it.
+    import multiprocessing
+
+    from railvib import report
+
+    out = cached_runs["first_out"]
+    here = report.write_run_report(cached_runs["first"], tmp_path / "here", workers=1)
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    assert len(pngs) >= 7 and pngs == sorted(p.name for p in here.glob("*.png"))
+    for name in pngs + ["receivers.csv", "bands_long.csv", "receiver_levels.csv"]:
+        assert (here / name).read_bytes() == (out / name).read_bytes(), name
+    assert multiprocessing.active_children() == []
+    with pytest.raises(ValueError, match="workers = 0"):
+        report.write_run_report(cached_runs["first"], tmp_path / "bad", workers=0)
+    assert not (tmp_path / "bad").exists()
+
+
 def test_the_pdf_without_chromium_is_a_matplotlib_layout(cached_runs, tmp_path, monkeypatch):
     from railvib import report
 

@@ -66,6 +66,7 @@ Files written to DIR:
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 from typing import Any
@@ -74,11 +75,11 @@ import numpy as np
 
 from railvib import spectra
 from railvib.io import _out_path, atomic_folder, write_csv, write_json
-from railvib.report import content, mapsection
+from railvib.report import content, mapsection, render
 from railvib.report.data import (CRITERION_VALUE_UNITS, WEIGHTED_OVERALL, _bands_long, _judged_levels,
                                  _narrow_band, _nearest_sleepers, _receiver_table, _summary,
                                  ground_grid_indices, write_netcdf)
-from railvib.report.figures import write_figures
+from railvib.report.figures import FIGURE_DPI, figure_jobs
 from railvib.run import ScenarioRun
 
 __all__ = ["write_run_report", "write_report_pages", "report_text", "CRITERION_VALUE_UNITS",
@@ -149,10 +150,12 @@ def _map_arrays(run: ScenarioRun) -> dict:
     return out
 
 
-def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
+def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers: int | None = None) -> Path:
     """Write the report folder of a scenario run atomically (see the module doc); returns its path.
 
     ``force``: replace an existing non-empty ``out_dir`` that railvib did not write.
+    ``workers``: processes drawing the figures while the data files are written
+    (:func:`railvib.report.render.rendering`; None: one per core, 1: this process).
     """
     if not isinstance(run, ScenarioRun):
         raise ValueError(f"run = {run!r}: must be a ScenarioRun")
@@ -168,7 +171,11 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
     map_info = mapsection.map_summary(run)
     if map_info is not None:
         summary["map"] = map_info
-    with atomic_folder(out, force=force) as tmp:
+    jobs = figure_jobs(run, levels, basis, passage) if outputs.figures else []
+    map_jobs = mapsection.figure_jobs(run, map_info) if map_info is not None and outputs.figures else []
+    with atomic_folder(out, force=force) as tmp, contextlib.ExitStack() as drawing:
+        # The figures are drawn (in worker processes) while the data files are written.
+        drawing.enter_context(render.rendering(jobs + map_jobs, tmp, dpi=FIGURE_DPI, workers=workers))
         b = r.bands
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
                      ("upper_edge", "Hz", b.upper)]
@@ -220,10 +227,12 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False) -> Path:
                 run.passby.save(tmp / "passby.npz")
         if outputs.data == "netcdf":
             write_netcdf(tmp / "results.nc", run, nearest, narrow, summary)
-        figure_list = write_figures(run, tmp, levels, basis, passage) if outputs.figures else []
-        map_figures = [] if map_info is None else mapsection.write_map_files(
-            run, tmp, map_info, csv=outputs.csv, figures=outputs.figures)
+        if map_info is not None and outputs.csv:
+            mapsection.write_map_table(run, tmp, map_info)
         (tmp / "scenario.toml").write_text(run.scenario.to_toml(), encoding="utf-8")
+        drawing.close()  # every figure written (or a figure's error raised): the pages show them
+        figure_list = [(job.name, job.caption) for job in jobs]
+        map_figures = [(job.name, job.caption) for job in map_jobs]
         if outputs.report:
             summary["report"] = write_report_pages(run, summary, tmp, figure_list, basis,
                                                    map_figures=map_figures)

@@ -1,8 +1,10 @@
 """The figures of the run report, with human labels and the basis of every level stated.
 
 Made and saved without pyplot (:func:`railvib.plots.new_figure`,
-:func:`railvib.plots.save_figure`).  :func:`write_figures` writes them all and
-returns ``(file name, caption)`` pairs in the order the report shows them.
+:func:`railvib.plots.save_figure`).  :func:`figure_jobs` lists them (file name,
+caption, the function that makes the figure) in the order the report shows them;
+:func:`write_figures` draws them all (:mod:`railvib.report.render`: one process
+per core) and returns ``(file name, caption)`` pairs.
 """
 
 from __future__ import annotations
@@ -13,9 +15,10 @@ import numpy as np
 
 from railvib import criteria as crit
 from railvib import plots, spectra
-from railvib.report import content
+from railvib.report import content, render
+from railvib.report.render import FigureJob
 
-__all__ = ["write_figures", "FIGURE_DPI", "receiver_label", "MAX_HISTORY_PANELS"]
+__all__ = ["write_figures", "figure_jobs", "FIGURE_DPI", "receiver_label", "MAX_HISTORY_PANELS"]
 
 #: Resolution of the report's PNG figures, dots per inch.
 FIGURE_DPI = 110
@@ -107,10 +110,12 @@ def velocity_history_figure(run):
     axes = np.atleast_1d(fig.subplots(shown.size, 1, sharex=True, squeeze=False)[:, 0])
     for ax, i in zip(axes, shown):
         vel = r.velocity[i]
-        ax.plot(t, vel[keep] * 1e3, color="0.6", lw=0.6, label="velocity")
+        # Every sample's extremes drawn (plots.display_envelope), not every sample.
+        ax.plot(*plots.display_envelope(t, vel[keep] * 1e3), color="0.6", lw=0.6, label="velocity")
         for tau, colour in zip(RUNNING_RMS_TAUS, ("tab:red", "tab:blue")):
             rms = crit.running_rms(r.time, vel, tau)[keep]
-            ax.plot(t, rms * 1e3, color=colour, lw=1.3, label=f"running r.m.s., {tau:g} s")
+            ax.plot(*plots.display_envelope(t, rms * 1e3), color=colour, lw=1.3,
+                    label=f"running r.m.s., {tau:g} s")
         x, y = r.receivers[i]
         ax.set_title(receiver_label(run.built.receiver_names[i], x, y), fontsize="medium")
         ax.set_ylabel("mm/s")
@@ -127,12 +132,17 @@ def nearest_simulated_sleeper(run) -> int:
     return int(np.argmin(np.abs(run.passby.sleeper_positions - run.response.receivers[0, 0])))
 
 
+def _sleeper_force(passby, k: int) -> np.ndarray:
+    """``passby.sleeper_force_total[k]``, N, without forming every sleeper's."""
+    return passby.rails * passby.sleeper_force[k]
+
+
 def sleeper_force_time_figure(run, k: int):
     """The force of one whole sleeper on the ground against time (kN)."""
     p = run.passby
     fig = plots.new_figure()
     ax = fig.subplots(1, 1)
-    ax.plot(p.time, p.sleeper_force_total[k] / 1e3, lw=0.9)
+    ax.plot(*plots.display_envelope(p.time, _sleeper_force(p, k) / 1e3), lw=0.9)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("force on the ground (kN, compression positive)")
     ax.set_title(f"Sleeper at x = {p.sleeper_positions[k]:.2f} m: total force of its {p.rails} rail seats")
@@ -146,7 +156,7 @@ def sleeper_force_bands(run, k: int):
     from railvib import timedomain
 
     b = run.response.bands
-    return timedomain.third_octave_levels(run.passby.sleeper_force_total[[k]], run.passby.sample_rate,
+    return timedomain.third_octave_levels(_sleeper_force(run.passby, k)[None, :], run.passby.sample_rate,
                                           float(b.nominal[0]), float(b.nominal[-1]))
 
 
@@ -175,17 +185,22 @@ def ground_mobility_figure(run):
                                     title=f"Ground transfer mobility ({run.scenario.ground.model} model)")
 
 
-def ground_section_figure(run):
-    """The layers of a layered ground: shear and compression wave speeds against depth;
-    None for a ground without layers."""
+def _ground_layers(run):
+    """The layers of the scenario's ground, or None for a ground without layers."""
     from railvib import scenario as sc
 
     try:
         layered = sc._layered_ground(run.scenario.ground)
     except (AttributeError, TypeError, ValueError):
         return None
-    layers = getattr(layered, "layers", None)
-    if not layers:
+    return getattr(layered, "layers", None) or None
+
+
+def ground_section_figure(run):
+    """The layers of a layered ground: shear and compression wave speeds against depth;
+    None for a ground without layers."""
+    layers = _ground_layers(run)
+    if layers is None:
         return None
     depth = 0.0
     finite = sum(layer.thickness for layer in layers if layer.thickness is not None)
@@ -217,9 +232,9 @@ def ground_section_figure(run):
 TUNNEL_SECTION_FREQUENCY = 40.0
 
 
-def tunnel_figures(run) -> list:
-    """The section and the deformed section of an FE-BE ground (``(file, figure, caption)``;
-    none for other grounds), at ``[ground] section_frequency`` / ``section_wavenumber``."""
+def _tunnel_jobs(run) -> list[FigureJob]:
+    """The section and the deformed section of an FE-BE ground (none for other grounds), at
+    ``[ground] section_frequency`` / ``section_wavenumber``."""
     from railvib.ground import febe25d, febe_plots
 
     model = run.built.ground
@@ -230,51 +245,74 @@ def tunnel_figures(run) -> list:
     k = g.section_wavenumber if g.section_wavenumber is not None else 0.0
     ys = [y for _, y in run.built.receiver_xy]
     return [
-        ("tunnel_section.png", febe_plots.section_figure(model, ys),
-         "The ground's cross-section: the finite elements filled by material, the boundary elements (the "
-         "FE-BE interface and the free surface) in red, the load point (where the sleeper forces act, at "
-         "each sleeper's x) and the receivers; z downwards."),
-        ("tunnel_deformed.png", febe_plots.deformed_figure(model, f, k),
-         f"The deformed cross-section at {f:g} Hz and track wavenumber {k:g} rad/m for a unit vertical force "
-         "at the load point: in-plane displacements at the phase of the largest deformation, magnified "
-         "(each panel its own factor)."),
+        FigureJob("tunnel_section.png",
+                  "The ground's cross-section: the finite elements filled by material, the boundary elements "
+                  "(the FE-BE interface and the free surface) in red, the load point (where the sleeper forces "
+                  "act, at each sleeper's x) and the receivers; z downwards.",
+                  lambda: febe_plots.section_figure(model, ys)),
+        FigureJob("tunnel_deformed.png",
+                  f"The deformed cross-section at {f:g} Hz and track wavenumber {k:g} rad/m for a unit vertical "
+                  "force at the load point: in-plane displacements at the phase of the largest deformation, "
+                  "magnified (each panel its own factor).",
+                  lambda: febe_plots.deformed_figure(model, f, k), weight=3.0),
     ]
 
 
-def write_figures(run, folder: Path, levels, basis: str, passage: bool) -> list[tuple[str, str]]:
-    """Write the report's PNG figures into ``folder``; return ``(file name, caption)``."""
+def tunnel_figures(run) -> list:
+    """The section and the deformed section of an FE-BE ground (``(file, figure, caption)``;
+    none for other grounds), at ``[ground] section_frequency`` / ``section_wavenumber``."""
+    return [(job.name, job.make(), job.caption) for job in _tunnel_jobs(run)]
+
+
+def figure_jobs(run, levels, basis: str, passage: bool) -> list[FigureJob]:
+    """The report's figures in the order the report shows them, each as a
+    :class:`railvib.report.render.FigureJob` (made when it is drawn)."""
     r = run.response
     k = nearest_simulated_sleeper(run)
     duration = run.passby.time[-1] - run.passby.time[0]
-    made = [
-        ("receiver_levels.png", receiver_levels_figure(run, levels, basis),
-         f"Third-octave r.m.s. vertical velocity at each receiver ({basis}, dB re {_number(r.reference)} m/s) "
-         "against the chosen criteria."),
-        ("level_vs_distance.png", level_distance_figure(run, levels, basis, passage),
-         f"Overall level (the bands summed) against the distance from the track, {basis}."),
-        ("receiver_velocity.png", velocity_history_figure(run),
-         "Vertical velocity at the receivers (band-limited to the analysis range) and its running r.m.s. "
-         "(exponential, 1 s as the FTA maximum r.m.s., 0.125 s as DIN 4150-2 'fast')"
-         + (f"; the {MAX_HISTORY_PANELS} nearest receivers" if r.receivers.shape[0] > MAX_HISTORY_PANELS
-            else "") + "."),
-        ("sleeper_forces.png", sleeper_force_time_figure(run, k),
-         f"Force of the sleeper nearest the first receiver on the ground (both rail seats), over the "
-         f"simulated {duration:.2f} s."),
-        ("sleeper_force_bands.png", sleeper_force_band_figure(run, k),
-         "The same sleeper force in the receivers' third-octave bands: dynamic part (static load removed), "
-         f"r.m.s. over the simulated {duration:.2f} s (Hann window), dB re 1 N."),
-        ("ground_mobility.png", ground_mobility_figure(run),
-         "Magnitude of the vertical transfer mobility (velocity at the receiver per unit force at the "
-         "sleeper) from the sleeper nearest each receiver."),
+    jobs = [
+        FigureJob("receiver_levels.png",
+                  f"Third-octave r.m.s. vertical velocity at each receiver ({basis}, dB re "
+                  f"{_number(r.reference)} m/s) against the chosen criteria.",
+                  lambda: receiver_levels_figure(run, levels, basis)),
+        FigureJob("level_vs_distance.png",
+                  f"Overall level (the bands summed) against the distance from the track, {basis}.",
+                  lambda: level_distance_figure(run, levels, basis, passage)),
+        FigureJob("receiver_velocity.png",
+                  "Vertical velocity at the receivers (band-limited to the analysis range) and its running "
+                  "r.m.s. (exponential, 1 s as the FTA maximum r.m.s., 0.125 s as DIN 4150-2 'fast')"
+                  + (f"; the {MAX_HISTORY_PANELS} nearest receivers" if r.receivers.shape[0] > MAX_HISTORY_PANELS
+                     else "") + ".",
+                  lambda: velocity_history_figure(run), weight=3.0),
+        FigureJob("sleeper_forces.png",
+                  f"Force of the sleeper nearest the first receiver on the ground (both rail seats), over the "
+                  f"simulated {duration:.2f} s.",
+                  lambda: sleeper_force_time_figure(run, k)),
+        FigureJob("sleeper_force_bands.png",
+                  "The same sleeper force in the receivers' third-octave bands: dynamic part (static load "
+                  f"removed), r.m.s. over the simulated {duration:.2f} s (Hann window), dB re 1 N.",
+                  lambda: sleeper_force_band_figure(run, k)),
+        FigureJob("ground_mobility.png",
+                  "Magnitude of the vertical transfer mobility (velocity at the receiver per unit force at the "
+                  "sleeper) from the sleeper nearest each receiver.",
+                  lambda: ground_mobility_figure(run)),
     ]
-    made += tunnel_figures(run)
-    section = None if made[-1][0].startswith("tunnel_") else ground_section_figure(run)
-    if section is not None:
-        made.append(("ground_section.png", section,
-                     "The ground's layers: wave speeds against depth (the half-space drawn to twice the "
-                     "layered depth)."))
-    out = []
-    for name, fig, caption in made:
-        plots.save_figure(fig, folder / name, dpi=FIGURE_DPI)
-        out.append((name, caption))
-    return out
+    tunnel = _tunnel_jobs(run)
+    jobs += tunnel
+    if not tunnel and _ground_layers(run) is not None:
+        jobs.append(FigureJob("ground_section.png",
+                              "The ground's layers: wave speeds against depth (the half-space drawn to twice the "
+                              "layered depth).",
+                              lambda: ground_section_figure(run)))
+    return jobs
+
+
+def write_figures(run, folder: Path, levels, basis: str, passage: bool, *,
+                  workers: int | None = None) -> list[tuple[str, str]]:
+    """Write the report's PNG figures into ``folder``; return ``(file name, caption)``.
+    ``workers``: processes drawing them (:func:`railvib.report.render.rendering`; None:
+    one per core, 1: this process)."""
+    jobs = figure_jobs(run, levels, basis, passage)
+    with render.rendering(jobs, folder, dpi=FIGURE_DPI, workers=workers):
+        pass
+    return [(job.name, job.caption) for job in jobs]

@@ -4,9 +4,9 @@ A scenario with ``[receivers.grid]`` has a :class:`railvib.maps.VibrationMap` in
 :attr:`railvib.run.ScenarioRun.vibration_map`.  :func:`map_summary` gives the
 ``"map"`` entry of ``summary.json`` (the grid, the band of the band map, the
 criteria judged, the extremes of the levels and margins); :func:`write_map_files`
-writes ``map.csv`` (a row per grid point, the columns of ``receivers.csv``) and the
-contour maps (``map_overall.png``, ``map_wm.png``, ``map_margin.png``,
-``map_band.png``); :func:`html_section` and :func:`text_lines` are the section of
+writes ``map.csv`` (a row per grid point, the columns of ``receivers.csv``,
+:func:`write_map_table`) and the contour maps (``map_overall.png``, ``map_wm.png``,
+``map_margin.png``, ``map_band.png``; :func:`figure_jobs` lists them); :func:`html_section` and :func:`text_lines` are the section of
 ``report.html`` and of the PDF drawn without Chromium.
 """
 
@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from railvib import maps, plots
+from railvib import maps
 from railvib.io import write_csv
 from railvib.report.figures import FIGURE_DPI
 
-__all__ = ["MAP_TABLE", "criteria_options", "map_summary", "write_map_files", "html_section", "text_lines"]
+__all__ = ["MAP_TABLE", "criteria_options", "map_summary", "figure_jobs", "write_map_files", "write_map_table",
+           "html_section", "text_lines"]
 
 #: The per-receiver table of a vibration map, in the output folder.
 MAP_TABLE = "map.csv"
@@ -116,26 +117,45 @@ def _captions(run, summary: dict) -> list[tuple[str, str, dict, str]]:
     return out
 
 
-def write_map_files(run, folder: Path, summary: dict, *, csv: bool, figures: bool) -> list[tuple[str, str]]:
-    """Write ``map.csv`` (when ``csv``) and the contour maps (when ``figures``) into
-    ``folder``; return the maps' ``(file name, caption)`` pairs."""
+def figure_jobs(run, summary: dict) -> list:
+    """The contour maps as :class:`railvib.report.render.FigureJob` (made when drawn);
+    none for a line of receivers (``map.csv`` has its values)."""
+    from railvib.report.render import FigureJob
+
     vmap = run.vibration_map
-    a = run.scenario.analysis
     passage, _ = _basis(run)
-    options = criteria_options(a)
-    if csv:
-        write_csv(folder / MAP_TABLE, maps.map_table(vmap, summary["criteria"], passage=passage, **options))
-    if not figures:
-        return []
-    made = []
+    options = criteria_options(run.scenario.analysis)
     g = vmap.grid
     if g.x.size < 2 or g.y.size < 2:
-        return []  # a line of receivers has no contour map (map.csv has its values)
-    for name, quantity, extra, caption in _captions(run, summary):
-        fig = maps.plot_map(vmap, quantity, passage=passage, **extra, **options)
-        plots.save_figure(fig, folder / name, dpi=FIGURE_DPI)
-        made.append((name, caption))
-    return made
+        return []
+
+    def contour_map(quantity: str, extra: dict):
+        return lambda: maps.plot_map(vmap, quantity, passage=passage, **extra, **options)
+
+    return [FigureJob(name, caption, contour_map(quantity, extra))
+            for name, quantity, extra, caption in _captions(run, summary)]
+
+
+def write_map_files(run, folder: Path, summary: dict, *, csv: bool, figures: bool,
+                    workers: int | None = None) -> list[tuple[str, str]]:
+    """Write ``map.csv`` (when ``csv``) and the contour maps (when ``figures``; ``workers``
+    processes, :func:`railvib.report.render.rendering`) into ``folder``; return the maps'
+    ``(file name, caption)`` pairs."""
+    from railvib.report import render
+
+    if csv:
+        write_map_table(run, folder, summary)
+    jobs = figure_jobs(run, summary) if figures else []
+    with render.rendering(jobs, folder, dpi=FIGURE_DPI, workers=workers):
+        pass
+    return [(job.name, job.caption) for job in jobs]
+
+
+def write_map_table(run, folder: Path, summary: dict) -> None:
+    """Write ``map.csv``: a row per grid point, the columns of ``receivers.csv``."""
+    passage, _ = _basis(run)
+    write_csv(folder / MAP_TABLE, maps.map_table(run.vibration_map, summary["criteria"], passage=passage,
+                                                 **criteria_options(run.scenario.analysis)))
 
 
 def _e(text) -> str:
