@@ -147,3 +147,34 @@ def test_ci_installs_chromium_before_the_tests():
     script = (Path(__file__).resolve().parents[1] / ".ci" / "run").read_text()
     install = script.index("apt-get install")
     assert "chromium" in script[install:install + 120] and install < script.index('eval "$test_command"')
+
+
+def _mediaboxes(path: Path) -> set:
+    return set(re.findall(rb"/MediaBox\s*\[([^\]]*)\]", path.read_bytes()))
+
+
+def test_chromium_started_ahead_prints_what_print_to_pdf_prints(report_folder, tmp_path):
+    # The run printed through a Chromium started before the figures were drawn.
+    summary = json.loads((report_folder / "summary.json").read_text())
+    assert summary["report"]["note"] == f"printed from report.html by {CHROMIUM}"
+    once = tmp_path / "once.pdf"
+    assert pdf._print_with_chromium(CHROMIUM, report_folder / "report.html", once) is None
+    with pdf.ChromiumPrinter(CHROMIUM) as printer:
+        ahead = tmp_path / "ahead.pdf"
+        assert printer.print(report_folder / "report.html", ahead) is None
+        pid = printer._pid
+    assert pdf.pdf_page_count(ahead) == pdf.pdf_page_count(once) == pdf.pdf_page_count(report_folder / "report.pdf")
+    assert _mediaboxes(ahead) == _mediaboxes(once) and len(_mediaboxes(once)) == 1  # A4 from the page's CSS
+    with pytest.raises(ChildProcessError):
+        os.waitpid(pid, os.WNOHANG)  # ended and reaped
+    assert not Path(printer._profile).exists()
+
+
+def test_a_failed_chromium_started_ahead_falls_back_to_a_fresh_one(report_folder, tmp_path):
+    printer = pdf.ChromiumPrinter(CHROMIUM)
+    printer.close()
+    assert printer.print(report_folder / "report.html", tmp_path / "x.pdf") == "Chromium is closed"
+    made = pdf.write_pdf(report_folder / "report.html", tmp_path / "fallback.pdf", text=[], title="t",
+                         figures=[], printer=printer)
+    assert made["engine"] == "chromium" and "the Chromium started ahead failed: Chromium is closed" in made["note"]
+    assert (tmp_path / "fallback.pdf").read_bytes()[:5] == b"%PDF-"

@@ -75,7 +75,7 @@ import numpy as np
 
 from railvib import spectra
 from railvib.io import _out_path, atomic_folder, write_csv, write_json
-from railvib.report import content, mapsection, render
+from railvib.report import content, mapsection, pdf, render
 from railvib.report.data import (CRITERION_VALUE_UNITS, WEIGHTED_OVERALL, _bands_long, _judged_levels,
                                  _narrow_band, _nearest_sleepers, _receiver_table, _summary,
                                  ground_grid_indices, write_netcdf)
@@ -116,10 +116,12 @@ def report_text(run: ScenarioRun, summary: dict, rows: list, definitions: dict, 
 
 
 def write_report_pages(run: ScenarioRun, summary: dict, folder: Path, figures: list, basis: str,
-                       *, pdf_engine: str | None = None, map_figures: list | None = None) -> dict:
+                       *, pdf_engine: str | None = None, map_figures: list | None = None,
+                       printer: pdf.ChromiumPrinter | None = None) -> dict:
     """Write ``report.html`` and ``report.pdf`` into ``folder``; return how the PDF was made.
-    ``map_figures``: the vibration map's ``(file name, caption)`` (its own section)."""
-    from railvib.report import html, pdf
+    ``map_figures``: the vibration map's ``(file name, caption)`` (its own section);
+    ``printer``: a Chromium started ahead (:func:`railvib.report.pdf.start_chromium`)."""
+    from railvib.report import html
 
     rows = content.criteria_rows(run)
     definitions = content.criteria_definitions(run, basis)
@@ -133,7 +135,8 @@ def write_report_pages(run: ScenarioRun, summary: dict, folder: Path, figures: l
                          text=report_text(run, summary, rows, definitions, sections)
                          + mapsection.text_lines(summary.get("map")),
                          title=f"Ground-borne vibration: scenario {run.scenario.name}",
-                         figures=list(figures) + list(map_figures or []), engine=pdf_engine)
+                         figures=list(figures) + list(map_figures or []), engine=pdf_engine,
+                         printer=printer)
 
 
 def _map_arrays(run: ScenarioRun) -> dict:
@@ -148,6 +151,17 @@ def _map_arrays(run: ScenarioRun) -> dict:
     if r.band_levels_passage is not None:
         out["map_band_levels_passage"] = r.band_levels_passage
     return out
+
+
+@contextlib.contextmanager
+def _chromium_ahead():
+    """A Chromium started now for the PDF (None without one), closed on leaving."""
+    printer = pdf.start_chromium()
+    try:
+        yield printer
+    finally:
+        if printer is not None:
+            printer.close()
 
 
 def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers: int | None = None) -> Path:
@@ -173,8 +187,11 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers:
         summary["map"] = map_info
     jobs = figure_jobs(run, levels, basis, passage) if outputs.figures else []
     map_jobs = mapsection.figure_jobs(run, map_info) if map_info is not None and outputs.figures else []
-    with atomic_folder(out, force=force) as tmp, contextlib.ExitStack() as drawing:
-        # The figures are drawn (in worker processes) while the data files are written.
+    with atomic_folder(out, force=force) as tmp, contextlib.ExitStack() as pages, \
+            contextlib.ExitStack() as drawing:
+        # Chromium starts (it takes a second or two) and the figures are drawn (in worker
+        # processes) while the data files are written.
+        printer = pages.enter_context(_chromium_ahead()) if outputs.report else None
         drawing.enter_context(render.rendering(jobs + map_jobs, tmp, dpi=FIGURE_DPI, workers=workers))
         b = r.bands
         band_cols = [("nominal_centre", "Hz", b.nominal), ("lower_edge", "Hz", b.lower),
@@ -235,7 +252,7 @@ def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers:
         map_figures = [(job.name, job.caption) for job in map_jobs]
         if outputs.report:
             summary["report"] = write_report_pages(run, summary, tmp, figure_list, basis,
-                                                   map_figures=map_figures)
+                                                   map_figures=map_figures, printer=printer)
         write_json(tmp / "summary.json", summary)
     return out
 

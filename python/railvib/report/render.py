@@ -15,6 +15,7 @@ or an error of the caller stops the workers at once
 from __future__ import annotations
 
 import contextlib
+import gc
 import os
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -93,7 +94,14 @@ def rendering(jobs: Sequence[FigureJob], folder: Path, *, dpi: float,
     try:
         with _stoppable_pool(n, multiprocessing.get_context("fork")) as pool:
             heaviest_first = sorted(range(len(jobs)), key=lambda i: -jobs[i].weight)
-            futures = [pool.submit(_draw, i, str(folder), dpi) for i in heaviest_first]
+            # The workers are forked at the first submit.  Frozen, the objects they inherit
+            # are left alone by their garbage collector: their memory pages stay shared
+            # instead of being copied into each worker (about a fifth of its time).
+            gc.freeze()
+            try:
+                futures = [pool.submit(_draw, i, str(folder), dpi) for i in heaviest_first]
+            finally:
+                gc.unfreeze()
             yield
             for future in futures:
                 future.result()
