@@ -55,8 +55,10 @@ def main() -> None:
     ap.add_argument("--preset", default="soft_regular", help="built-in scenario (default soft_regular)")
     ap.add_argument("--cache", default=None, help="ground cache folder (default: computed in memory)")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--workers", type=int, default=None, help="figure processes (default: one per core)")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="figure processes (default 1, the report's default: this process; 0: one per core)")
     args = ap.parse_args()
+    args.workers = args.workers or None
     cache = hybrid.GroundCache(args.cache) if args.cache else hybrid.GroundCache()
     t0 = time.perf_counter()
     result = run.run_scenario(scenario.builtin_scenario(args.preset), None, progress=False, cache=cache)

@@ -162,14 +162,14 @@ def test_figures_are_listed_with_captions_and_exist(cached_runs):
 
 
 def test_figures_drawn_in_worker_processes_are_the_files_drawn_in_this_process(cached_runs, tmp_path):
-    # The run wrote its report with a worker per core (the default); this process alone
-    # draws the same files, byte for byte, and the data files do not depend on it.
+    # The run wrote its report in this process (the default); two forked workers draw the
+    # same files, byte for byte, and the data files do not depend on it.
     import multiprocessing
 
     from railvib import report
 
     out = cached_runs["first_out"]
-    here = report.write_run_report(cached_runs["first"], tmp_path / "here", workers=1)
+    here = report.write_run_report(cached_runs["first"], tmp_path / "here", workers=2)
     pngs = sorted(p.name for p in out.glob("*.png"))
     assert len(pngs) >= 7 and pngs == sorted(p.name for p in here.glob("*.png"))
     for name in pngs + ["receivers.csv", "bands_long.csv", "receiver_levels.csv"]:

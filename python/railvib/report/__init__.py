@@ -164,12 +164,16 @@ def _chromium_ahead():
             printer.close()
 
 
-def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers: int | None = None) -> Path:
+def write_run_report(run: ScenarioRun, out_dir, *, force: bool = False, workers: int | None = 1) -> Path:
     """Write the report folder of a scenario run atomically (see the module doc); returns its path.
 
     ``force``: replace an existing non-empty ``out_dir`` that railvib did not write.
     ``workers``: processes drawing the figures while the data files are written
-    (:func:`railvib.report.render.rendering`; None: one per core, 1: this process).
+    (:func:`railvib.report.render.rendering`; 1, the default: this process; None: one
+    per core).  On a 2-core machine shared with other work, forked workers drew the
+    figures of ``soft_regular`` slower than this process alone (each worker starts with
+    cold caches and two busy processes share the cores' throughput); measure with
+    ``benches/bench_report.py --workers N`` before choosing more.
     """
     if not isinstance(run, ScenarioRun):
         raise ValueError(f"run = {run!r}: must be a ScenarioRun")

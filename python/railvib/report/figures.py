@@ -308,10 +308,10 @@ def figure_jobs(run, levels, basis: str, passage: bool) -> list[FigureJob]:
 
 
 def write_figures(run, folder: Path, levels, basis: str, passage: bool, *,
-                  workers: int | None = None) -> list[tuple[str, str]]:
+                  workers: int | None = 1) -> list[tuple[str, str]]:
     """Write the report's PNG figures into ``folder``; return ``(file name, caption)``.
-    ``workers``: processes drawing them (:func:`railvib.report.render.rendering`; None:
-    one per core, 1: this process)."""
+    ``workers``: processes drawing them (:func:`railvib.report.render.rendering`; 1:
+    this process, None: one per core)."""
     jobs = figure_jobs(run, levels, basis, passage)
     with render.rendering(jobs, folder, dpi=FIGURE_DPI, workers=workers):
         pass

@@ -137,7 +137,7 @@ def figure_jobs(run, summary: dict) -> list:
 
 
 def write_map_files(run, folder: Path, summary: dict, *, csv: bool, figures: bool,
-                    workers: int | None = None) -> list[tuple[str, str]]:
+                    workers: int | None = 1) -> list[tuple[str, str]]:
     """Write ``map.csv`` (when ``csv``) and the contour maps (when ``figures``; ``workers``
     processes, :func:`railvib.report.render.rendering`) into ``folder``; return the maps'
     ``(file name, caption)`` pairs."""
