@@ -15,6 +15,7 @@ import csv
 import io
 import json
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -96,6 +97,27 @@ def test_help_says_what_the_tool_does_and_where_the_scenario_keys_are(capsys):
     assert "--force" in text and "report.pdf" in text and cli.SCENARIO_REFERENCE in text
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"]({cli.SCENARIO_REFERENCE})" in readme
+
+
+#: Packages `railvib run` has no use for (signal processing, statistics, the study machinery
+#: and its table formats); scipy.signal alone took 1.5-2 s to import, a fifth of a cached run.
+NOT_FOR_A_RUN = ("scipy.signal", "scipy.stats", "dask", "distributed", "xarray", "pyarrow",
+                 "railvib.sweep.execute", "railvib.sweep.study")
+
+
+def test_run_command_does_not_import_what_it_does_not_use():
+    # In a fresh interpreter: what `railvib run --preset NAME` imports before it simulates
+    # (the parser with every subcommand, the run, the scenario built, the time domain).
+    code = ("import sys, railvib.cli, railvib.run, railvib.timedomain\n"
+            "from railvib import scenario\n"
+            "railvib.cli.build_parser()\n"
+            "scenario.build(scenario.builtin_scenario('soft_regular'))\n"
+            f"print(' '.join(m for m in {NOT_FOR_A_RUN!r} if m in sys.modules))\n")
+    env = dict(os.environ, PYTHONPATH=str(Path(railvib.__file__).parents[1]))
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == []
 
 
 # ---------------------------------------------------------------- the example report

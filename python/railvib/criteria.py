@@ -80,7 +80,6 @@ from typing import Mapping, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
 from railvib import _validate as v
 from railvib import spectra
@@ -311,6 +310,7 @@ def weighting_sos(weighting: str | WeightingParameters, fs: float) -> np.ndarray
     """
     fs = v.positive("fs", fs)
     z, p, k = weighting_zpk(weighting)
+    from scipy import signal  # on use: its import takes 1.5-2 s
     zd, pd, kd = signal.bilinear_zpk(z, p, k, fs)
     return signal.zpk2sos(zd, pd, kd)
 
@@ -353,6 +353,7 @@ def apply_weighting(t: ArrayLike, x: ArrayLike, weighting: str | WeightingParame
     x, dt = _signal_for(t, x, "x")
     v.one_of("method", method, ("iir", "fft"))
     if method == "iir":
+        from scipy import signal  # on use: its import takes 1.5-2 s
         return signal.sosfilt(weighting_sos(weighting, 1.0 / dt), x, axis=-1)
     n = x.shape[-1]
     f = np.fft.rfftfreq(n, dt)
@@ -765,6 +766,7 @@ def _kb_sos(fs: float, working_range: str | None) -> np.ndarray:
         poles += list(np.roots([1.0, math.sqrt(2.0) * w_hp, w_hp**2]))
         poles += list(np.roots([1.0, math.sqrt(2.0) * w_lp, w_lp**2]))
         gain = w_lp**2
+    from scipy import signal  # on use: its import takes 1.5-2 s
     zd, pd, kd = signal.bilinear_zpk(np.asarray(zeros, dtype=complex), np.asarray(poles, dtype=complex), gain, fs)
     return signal.zpk2sos(zd, pd, kd)
 
@@ -787,6 +789,7 @@ def kb_weighted_velocity(t: ArrayLike, velocity: ArrayLike, method: str = "iir",
         n = x.shape[-1]
         f = np.fft.rfftfreq(n, dt)
         return np.fft.irfft(np.fft.rfft(x, axis=-1) * kb_weighting(f, working_range), n, axis=-1)
+    from scipy import signal  # on use: its import takes 1.5-2 s
     return signal.sosfilt(_kb_sos(1.0 / dt, working_range), x, axis=-1)
 
 
@@ -801,6 +804,7 @@ def running_rms(t: ArrayLike, x: ArrayLike, tau: float) -> np.ndarray:
     x, dt = _signal_for(t, x, "x")
     tau = v.positive("tau", tau)
     a = math.exp(-dt / tau)
+    from scipy import signal  # on use: its import takes 1.5-2 s
     ms = signal.lfilter([1.0 - a], [1.0, -a], x * x, axis=-1)
     return np.sqrt(np.maximum(ms, 0.0))
 

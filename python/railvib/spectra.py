@@ -16,7 +16,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
 from railvib import _validate as v
 
@@ -228,6 +227,7 @@ def psd(x: ArrayLike, fs: float, nperseg: int | None = None, window: str = "hann
     """
     x = v.array("x", x, ndim=None)
     fs = v.positive("fs", fs)
+    from scipy import signal  # on use: its import takes 1.5-2 s
     return signal.welch(x, fs=fs, window=window, nperseg=nperseg, scaling="density", axis=-1)
 
 
@@ -239,4 +239,5 @@ def csd(x: ArrayLike, y: ArrayLike, fs: float, nperseg: int | None = None, windo
     x = v.array("x", x, ndim=None)
     y = v.array("y", y, ndim=None)
     fs = v.positive("fs", fs)
+    from scipy import signal  # on use: its import takes 1.5-2 s
     return signal.csd(x, y, fs=fs, window=window, nperseg=nperseg, scaling="density", axis=-1)
