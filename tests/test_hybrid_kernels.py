@@ -42,6 +42,23 @@ def test_spectra_scaling_is_dt_times_dft_with_sqrt2_inside_band(case):
     np.testing.assert_allclose(F2[2, k], direct, rtol=1e-10)
 
 
+def test_spectra_in_blocks_and_cut_to_lines_equal_the_plain_transform(case, monkeypatch):
+    # independent: numpy's transform of the whole zero-padded, transposed array at once
+    # (the layout force_spectra used to transform), scaled as the module docstring says
+    x = case["forces"]
+    plain = np.fft.rfft(np.pad(x, ((0, 0), (0, N_FFT - N_TIME))).T, axis=0).T * DT
+    plain[:, 1:-1] *= np.sqrt(2.0)
+    monkeypatch.setattr(hybrid, "FORCE_FFT_BLOCK", 4)  # 9 sleepers: blocks of 4, 4 and 1
+    f, F = hybrid.force_spectra(case["t"], x, n_fft=N_FFT)
+    assert np.max(np.abs(F - plain)) < 1e-12 * np.max(np.abs(plain))
+    assert F.T.flags.c_contiguous  # frequency-major, as the coupling reads it
+    lines = np.arange(37, 412)
+    f_cut, F_cut = hybrid.force_spectra(case["t"], x, n_fft=N_FFT, lines=lines)
+    assert np.array_equal(f_cut, f[lines]) and np.array_equal(F_cut, F[:, lines])
+    f_one, F_one = hybrid.force_spectra(case["t"], x[2], n_fft=N_FFT, lines=slice(5, 9))
+    assert np.array_equal(F_one, F[2, 5:9]) and np.array_equal(f_one, f[5:9])
+
+
 def test_force_psd_integrates_to_mean_square_over_T(case):
     S = hybrid.cross_spectral_matrix(case["F"][:3], case["T"])
     df = case["f"][1]

@@ -100,7 +100,7 @@ def record_duration(time: ArrayLike) -> float:
 
 
 def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, sided: str = "one",
-                  workers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  workers: int | None = None, lines=None) -> tuple[np.ndarray, np.ndarray]:
     """Complex spectra of real sleeper-force histories (thesis eq. 2.27), zero-padded.
 
     Parameters
@@ -119,15 +119,24 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
         ``"two"``: ``F = dt rfft(forces, n_fft)``, the plain transform of eq. 2.27.
     workers : int, optional
         Threads of ``scipy.fft.rfft`` (default: the machine's cores).
+    lines : index array or slice, optional
+        Keep only these of the ``n_fft // 2 + 1`` frequency lines (default all):
+        the same values, bit for bit, in the memory of the lines kept.
 
     Returns
     -------
-    f : array (n_fft // 2 + 1,)
+    f : array (n_fft // 2 + 1,) or the lines kept
         Frequencies, Hz, spacing ``df = 1 / (n_fft dt)``.
     F : array (n_sleepers, n_f) complex
         Spectra, N/Hz (x sqrt(2) inside the band for ``sided="one"``), phase
         referenced to ``time[0]``; stored frequency-major (a transposed view
         of an (n_f, n_sleepers) array).
+
+    The histories are transformed along their (contiguous) time axis,
+    ``FORCE_FFT_BLOCK`` sleepers at a time, each zero-padded to ``n_fft`` inside
+    the transform and cut to ``lines`` at once: one transform of the transposed
+    array gave the same values but copied the zero-padded histories (640 MB for
+    153 sleepers x 2^19 samples) and walked them with a stride.
     """
     t, dt = _uniform_time(time)
     x = v.array("forces", forces, ndim=None)
@@ -138,13 +147,22 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
     n_fft = _fft_length(t.size, n_fft)
     v.one_of("sided", sided, ("one", "two"))
     f = np.fft.rfftfreq(n_fft, dt)
-    # Frequency-major in memory (the sleepers contiguous for each frequency,
-    # as receiver_spectrum reads them), at the cost of the plain transform.
+    lines = np.arange(f.size)[slice(None) if lines is None else lines]
     workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
-    F = sfft.rfft(x.T, n_fft, axis=0, workers=workers).T if x.ndim == 2 else sfft.rfft(x, n_fft, workers=workers)
-    scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
-    F *= scale
-    return f, F
+    scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else np.ones(f.size))
+    scale = scale[lines]
+    rows = x.reshape(-1, t.size)
+    F = np.empty((lines.size, rows.shape[0]), dtype=complex)  # frequency-major, as the coupling reads it
+    for i0 in range(0, rows.shape[0], FORCE_FFT_BLOCK):
+        block = slice(i0, min(i0 + FORCE_FFT_BLOCK, rows.shape[0]))
+        spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, lines]
+        spectrum *= scale
+        F[:, block] = spectrum.T
+    return f[lines], (F.T if x.ndim == 2 else F[:, 0])
+
+
+#: Sleepers transformed at a time by :func:`force_spectra` (16 x 2^19 bins: 67 MB of spectra).
+FORCE_FFT_BLOCK = 16
 
 
 def _fft_length(n_time: int, n_fft: int | None) -> int:
@@ -1510,8 +1528,7 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
             raise ValueError(f"duration = {duration!r}: must be >= the record length {T} s{copied}")
         n_pad = int(round(duration / (time[1] - time[0])))
         time = time[0] + (time[1] - time[0]) * np.arange(n_pad)
-        forces = np.pad(forces, ((0, 0), (0, n_pad - forces.shape[1])))
-        T = record_duration(time)
+        T = record_duration(time)  # the forces zero after their record (padded by the transform)
     if n_fft is None:
         n_fft = 1 << int(np.ceil(np.log2(2 * time.size)))
     # The spectrum's frequencies now, the transform after the ground evaluation: what the
@@ -1531,7 +1548,8 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
         ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
         frequency_step=ground_frequency_step, distance_step=ground_distance_step, progress=progress,
         executor=executor, cache=cache)
-    F = force_spectra(time, forces, n_fft=n_fft)[1][:, sel]  # (the whole spectrum is large)
+    # the forces as simulated (zero after their record: padded to n_fft by the transform)
+    F = force_spectra(time[:forces.shape[1]], forces, n_fft=n_fft, lines=sel)[1]
     # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
     # S_ww = |V|^2 / T, as receiver_psd(method="rank1"), the mobilities
     # interpolated from the ground's grid inside the kernel.
