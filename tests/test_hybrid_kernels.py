@@ -42,7 +42,7 @@ def test_spectra_scaling_is_dt_times_dft_with_sqrt2_inside_band(case):
     np.testing.assert_allclose(F2[2, k], direct, rtol=1e-10)
 
 
-def test_spectra_in_blocks_and_cut_to_lines_equal_the_plain_transform(case, monkeypatch):
+def test_spectra_in_blocks_and_from_polyphase_components_equal_the_plain_transform(case, monkeypatch):
     # independent: numpy's transform of the whole zero-padded, transposed array at once
     # (the layout force_spectra used to transform), scaled as the module docstring says
     x = case["forces"]
@@ -52,11 +52,18 @@ def test_spectra_in_blocks_and_cut_to_lines_equal_the_plain_transform(case, monk
     f, F = hybrid.force_spectra(case["t"], x, n_fft=N_FFT)
     assert np.max(np.abs(F - plain)) < 1e-12 * np.max(np.abs(plain))
     assert F.T.flags.c_contiguous  # frequency-major, as the coupling reads it
+    # lines up to 411 of 2049: from 4 polyphase components of 1024 points (up to 512)
     lines = np.arange(37, 412)
+    assert hybrid._polyphase_factor(N_FFT, 411) == 4 and hybrid._polyphase_factor(N_FFT, 600) == 2
     f_cut, F_cut = hybrid.force_spectra(case["t"], x, n_fft=N_FFT, lines=lines)
-    assert np.array_equal(f_cut, f[lines]) and np.array_equal(F_cut, F[:, lines])
+    assert np.array_equal(f_cut, f[lines])
+    assert np.max(np.abs(F_cut - plain[:, lines])) < 1e-14 * np.max(np.abs(plain))
+    monkeypatch.setattr(hybrid, "FORCE_POLYPHASE_MAX", 1)  # the full transform, cut
+    assert np.array_equal(hybrid.force_spectra(case["t"], x, n_fft=N_FFT, lines=lines)[1], F[:, lines])
     f_one, F_one = hybrid.force_spectra(case["t"], x[2], n_fft=N_FFT, lines=slice(5, 9))
     assert np.array_equal(F_one, F[2, 5:9]) and np.array_equal(f_one, f[5:9])
+    with pytest.raises(ValueError, match="lines.*2049"):
+        hybrid.force_spectra(case["t"], x, n_fft=N_FFT, lines=[2049])
 
 
 def test_force_psd_integrates_to_mean_square_over_T(case):

@@ -132,11 +132,15 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
         referenced to ``time[0]``; stored frequency-major (a transposed view
         of an (n_f, n_sleepers) array).
 
-    The histories are transformed along their (contiguous) time axis,
-    ``FORCE_FFT_BLOCK`` sleepers at a time, each zero-padded to ``n_fft`` inside
-    the transform and cut to ``lines`` at once: one transform of the transposed
-    array gave the same values but copied the zero-padded histories (640 MB for
-    153 sleepers x 2^19 samples) and walked them with a stride.
+    The histories are transformed ``FORCE_FFT_BLOCK`` sleepers at a time and cut
+    to ``lines`` at once (the whole transposed array at once copied the
+    zero-padded histories, 640 MB for 153 sleepers x 2^19 samples).  When the
+    lines kept lie below ``n_fft / (2 D)`` for a ``D`` (a power of two up to
+    ``FORCE_POLYPHASE_MAX``) dividing ``n_fft``, they come from the ``D``
+    polyphase components instead (:func:`_polyphase_lines`: ``D`` transforms of
+    length ``n_fft / D``, which stay in the processor's cache, and one sum): the
+    same spectrum to 1e-15 of its largest value (a pass-by's force spectra up to
+    280 Hz of a 2^19-point, 10 kHz record: 2-3 times faster than the full transform).
     """
     t, dt = _uniform_time(time)
     x = v.array("forces", forces, ndim=None)
@@ -147,15 +151,24 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
     n_fft = _fft_length(t.size, n_fft)
     v.one_of("sided", sided, ("one", "two"))
     f = np.fft.rfftfreq(n_fft, dt)
-    lines = np.arange(f.size)[slice(None) if lines is None else lines]
+    try:
+        lines = np.arange(f.size)[slice(None) if lines is None else lines]
+    except IndexError:
+        raise ValueError(f"lines: must select from the n_fft // 2 + 1 = {f.size} frequency lines") from None
     workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
     scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else np.ones(f.size))
     scale = scale[lines]
+    d = _polyphase_factor(n_fft, int(lines.max()) if lines.size else 0)
+    # exp(-2 pi i k p / n_fft) of line k and phase p, the product reduced mod n_fft first (exact)
+    twiddle = np.exp(-2j * np.pi * (np.outer(np.arange(d), lines) % n_fft) / n_fft) if d > 1 else None
     rows = x.reshape(-1, t.size)
     F = np.empty((lines.size, rows.shape[0]), dtype=complex)  # frequency-major, as the coupling reads it
     for i0 in range(0, rows.shape[0], FORCE_FFT_BLOCK):
         block = slice(i0, min(i0 + FORCE_FFT_BLOCK, rows.shape[0]))
-        spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, lines]
+        if twiddle is None:
+            spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, lines]
+        else:
+            spectrum = _polyphase_lines(rows[block], n_fft, lines, twiddle, workers)
         spectrum *= scale
         F[:, block] = spectrum.T
     return f[lines], (F.T if x.ndim == 2 else F[:, 0])
@@ -163,6 +176,41 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
 
 #: Sleepers transformed at a time by :func:`force_spectra` (16 x 2^19 bins: 67 MB of spectra).
 FORCE_FFT_BLOCK = 16
+#: Most polyphase components :func:`force_spectra` splits a record into (the sum over them
+#: costs D operations per line kept).
+FORCE_POLYPHASE_MAX = 16
+
+
+def _polyphase_factor(n_fft: int, top_line: int) -> int:
+    """The largest power of two ``D <= FORCE_POLYPHASE_MAX`` dividing ``n_fft`` whose
+    components' transforms (length ``n_fft / D``) still hold line ``top_line``; 1 if none."""
+    d = 1
+    while 2 * d <= FORCE_POLYPHASE_MAX and n_fft % (2 * d) == 0 and top_line <= n_fft // (2 * d) // 2:
+        d *= 2
+    return d
+
+
+def _polyphase_lines(x: np.ndarray, n_fft: int, lines: np.ndarray, twiddle: np.ndarray,
+                     workers: int) -> np.ndarray:
+    """Lines ``lines`` of ``rfft(x, n_fft)`` from the ``D`` polyphase components of ``x``.
+
+    With ``m = q D + p`` (``D = twiddle.shape[0]`` dividing ``n_fft``, ``L = n_fft / D``)::
+
+        X_k = sum_m x_m exp(-2 pi i k m / n_fft)
+            = sum_p exp(-2 pi i k p / n_fft) sum_q x_{qD+p} exp(-2 pi i k q / L)
+            = sum_p twiddle[p, k] rfft(x[p::D], L)_k          (k <= L / 2)
+
+    ``x`` (n_rows, n_time) with ``n_time <= n_fft``; returns (n_rows, lines.size).
+    """
+    d = twiddle.shape[0]
+    n_rows, n = x.shape
+    m = -(-n // d) * d
+    padded = np.zeros((n_rows, m))
+    padded[:, :n] = x
+    # components contiguous, (n_rows, D, m / D): the transforms read them in order
+    components = np.ascontiguousarray(padded.reshape(n_rows, m // d, d).transpose(0, 2, 1))
+    sub = sfft.rfft(components, n_fft // d, axis=-1, workers=workers)[:, :, lines]
+    return np.einsum("pk,rpk->rk", twiddle, sub)
 
 
 def _fft_length(n_time: int, n_fft: int | None) -> int:
