@@ -166,7 +166,7 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
     for i0 in range(0, rows.shape[0], FORCE_FFT_BLOCK):
         block = slice(i0, min(i0 + FORCE_FFT_BLOCK, rows.shape[0]))
         if twiddle is None:
-            spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, lines]
+            spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, _as_slice(lines)]
         else:
             spectrum = _polyphase_lines(rows[block], n_fft, lines, twiddle, workers)
         spectrum *= scale
@@ -207,10 +207,19 @@ def _polyphase_lines(x: np.ndarray, n_fft: int, lines: np.ndarray, twiddle: np.n
     m = -(-n // d) * d
     padded = np.zeros((n_rows, m))
     padded[:, :n] = x
-    # components contiguous, (n_rows, D, m / D): the transforms read them in order
-    components = np.ascontiguousarray(padded.reshape(n_rows, m // d, d).transpose(0, 2, 1))
-    sub = sfft.rfft(components, n_fft // d, axis=-1, workers=workers)[:, :, lines]
-    return np.einsum("pk,rpk->rk", twiddle, sub)
+    # the components zero-padded to L in one array (n_rows, D, L), contiguous: the
+    # transforms read them in order and need no padded copy of their own
+    components = np.zeros((n_rows, d, n_fft // d))
+    components[:, :, :m // d] = padded.reshape(n_rows, m // d, d).transpose(0, 2, 1)
+    sub = sfft.rfft(components, axis=-1, workers=workers)
+    return np.einsum("pk,rpk->rk", twiddle, sub[:, :, _as_slice(lines)])
+
+
+def _as_slice(index: np.ndarray):
+    """``index`` as a slice when it is a run of consecutive integers (a view, not a copy)."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def _fft_length(n_time: int, n_fft: int | None) -> int:
