@@ -95,6 +95,7 @@ def test_help_says_what_the_tool_does_and_where_the_scenario_keys_are(capsys):
     assert cli.main(["run", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "--force" in text and "report.pdf" in text and cli.SCENARIO_REFERENCE in text
+    assert "caching between runs the time-domain pass-by" in text and "ground transfer functions" in text
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     assert f"]({cli.SCENARIO_REFERENCE})" in readme
 

@@ -196,10 +196,53 @@ def test_a_run_with_an_edited_cache_entry_gives_the_right_levels(tmp_path, capsy
         return summary["receivers"][0]["overall_level_db"], capsys.readouterr().err
 
     first, _ = run("first")
-    (entry,) = cache.glob("*.npz")
+    (entry,) = [p for p in cache.glob("*.npz") if not p.name.startswith("passby-")]
     _times_ten(entry)
     with pytest.warns(RuntimeWarning, match="recomputing"):
         second, _ = run("second")
     assert abs(second - first) < 0.01  # an unchecked entry gave +20 dB
     third, _ = run("third")  # the replaced entry is good again
     assert abs(third - first) < 0.01
+
+
+def _passby_times_ten(entry):
+    from railvib import timedomain
+
+    passby = timedomain.PassBy.load(entry)
+    np.copyto(passby.sleeper_force, 10 * passby.sleeper_force)
+    passby.save(entry)  # a whole, readable pass-by: only its record's SHA-256 tells it apart
+
+
+def test_a_run_reuses_its_passby_and_recomputes_a_damaged_entry(tmp_path, capsys, monkeypatch):
+    from railvib import timedomain
+
+    (tmp_path / "small.toml").write_text(SMALL)
+    cache = tmp_path / "cache"
+    simulated = []
+    real_simulate = timedomain.simulate
+    monkeypatch.setattr(timedomain, "simulate", lambda *a, **k: simulated.append(1) or real_simulate(*a, **k))
+
+    def run(name):
+        argv = ["run", str(tmp_path / "small.toml"), "--out", str(tmp_path / name), "--quiet",
+                "--workers", "1", "--cache", str(cache)]
+        assert cli.main(argv) == 0, capsys.readouterr().err
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        with np.load(tmp_path / name / "results.npz") as data:
+            psd = data["psd"]
+        return psd, summary["ground_cache"]["passby"], len(simulated)
+
+    first, said, n = run("first")
+    assert n == 1 and said["hit"] is False
+    (entry,) = cache.glob("passby-*.npz")
+    assert said["entry"] == str(entry) and (cache / f"{entry.stem}.json").is_file()
+    second, said, n = run("second")
+    assert n == 1 and said["hit"] is True  # nothing simulated
+    np.testing.assert_array_equal(second, first)
+    _passby_times_ten(entry)
+    with pytest.warns(RuntimeWarning, match="pass-by cache entry.*recomputing"):
+        third, said, n = run("third")
+    assert n == 2 and said["hit"] is False
+    np.testing.assert_array_equal(third, first)  # the edited entry gave +20 dB
+    fourth, said, n = run("fourth")  # the replaced entry is good again
+    assert n == 2 and said["hit"] is True
+    np.testing.assert_array_equal(fourth, first)

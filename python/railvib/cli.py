@@ -161,8 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
                           "(a railvib output folder is always replaced, atomically)")
     run.add_argument("--quiet", action="store_true", help="no progress output")
     run.add_argument("--cache", metavar="CACHE_DIR",
-                     help="folder caching ground transfer functions between runs (optional; "
-                          "every entry is checked, a damaged one is recomputed)")
+                     help="folder caching between runs the time-domain pass-by (keyed by the "
+                          "train, track, roughness and its seed, time step and lengths) and the "
+                          "ground transfer functions (keyed by the ground, the sleeper and "
+                          "receiver positions and the frequencies); optional, every entry is "
+                          "checked, a damaged one is recomputed; 'railvib sweep --cache' shares it")
     run.add_argument("--workers", type=int, default=None, metavar="N",
                      help="processes for the ground evaluation (default: one per core)")
     run.set_defaults(handler=_run_scenario)
@@ -177,12 +180,12 @@ def _run_scenario(args) -> int:
 
     s = _load(args)
     from railvib import spectra
-    from railvib.hybrid import GroundCache
+    from railvib.sweep.cache import StudyCache
 
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers = {args.workers}: must be >= 1")
     try:
-        cache = GroundCache(args.cache) if args.cache else None
+        cache = StudyCache(args.cache) if args.cache else None
     except (ValueError, OSError) as exc:
         raise ValueError(f"--cache {args.cache}: {_one_line(exc)}") from None
     result = run.run_scenario(s, args.out, progress=not args.quiet, workers=args.workers, cache=cache,

@@ -39,6 +39,7 @@ from railvib.io import remove_stale_temp_folders
 
 if TYPE_CHECKING:
     from railvib.scenario import BuiltScenario, Scenario
+    from railvib.sweep.cache import StudyCache
     from railvib.timedomain import PassBy
 
 __all__ = ["ScenarioRun", "run_scenario", "evaluate_criteria", "write_run_report"]
@@ -60,7 +61,9 @@ class ScenarioRun:
     #: the frequencies it was evaluated at), one text each.
     caveats: tuple = ()
     #: What the ground cache had: ``{"used": bool, "hit": bool, "directory": str or
-    #: None, "entries": [paths]}`` (``used`` False: the run had no cache).
+    #: None, "entries": [paths]}`` (``used`` False: the run had no cache), and with a
+    #: cache that keeps pass-bys (:class:`railvib.sweep.StudyCache`) ``"passby": {"hit":
+    #: bool, "entry": path or None}``.
     ground_cache: dict = field(default_factory=lambda: {"used": False})
     #: The vibration map of ``[receivers.grid]`` (:class:`railvib.maps.VibrationMap`), or None.
     vibration_map: Any = None
@@ -232,9 +235,57 @@ class _CacheLookups:
         """``ScenarioRun.ground_cache``: whether every ground lookup was found, and where."""
         directory = self._cache.directory
         paths = [str(self._cache.path(k)) for k, _ in self.lookups] if directory is not None else []
-        return {"used": True, "hit": bool(self.lookups) and all(found for _, found in self.lookups),
+        said: dict[str, Any] = {"used": True, "hit": bool(self.lookups) and all(found for _, found in self.lookups),
                 "lookups": len(self.lookups), "found": sum(found for _, found in self.lookups),
                 "directory": None if directory is None else str(directory), "entries": paths}
+        if self.passby is not None:
+            said["passby"] = self.passby
+        return said
+
+    #: The pass-by lookup, ``{"hit": bool, "entry": path or None}`` (None: none was made).
+    passby: dict | None = None
+
+    @property
+    def keeps_passbys(self) -> bool:
+        """Whether the cache stores pass-bys too (a :class:`railvib.sweep.StudyCache`)."""
+        return hasattr(self._cache, "get_passby")
+
+    def get_passby(self, key: str):
+        study = cast("StudyCache", self._cache)
+        passby = study.get_passby(key)
+        paths = study.passby_paths(key)
+        self.passby = {"hit": passby is not None, "entry": None if paths is None else str(paths[0])}
+        return passby
+
+    def put_passby(self, key: str, passby, inputs: dict) -> None:
+        cast("StudyCache", self._cache).put_passby(key, passby, inputs)
+
+
+def _passby(scenario, built, cache: _CacheLookups | None, progress: bool):
+    """The scenario's time-domain pass-by: from ``cache`` when it keeps pass-bys (a
+    :class:`railvib.sweep.StudyCache`, keyed by :func:`railvib.sweep.cache.passby_key`:
+    train, track, roughness and its seed, time step, lengths, top frequency, railvib
+    version; each entry checked against its record, a damaged one recomputed), else
+    simulated (and stored there)."""
+    from railvib import timedomain
+
+    key = None
+    if cache is not None and cache.keeps_passbys:
+        from railvib.sweep.cache import passby_key
+
+        key = passby_key(scenario)
+        passby = cache.get_passby(key)
+        if passby is not None:
+            _stage(progress, "time-domain pass-by: from the cache")
+            return passby
+    _stage(progress, "time-domain pass-by ...")
+    passby = timedomain.simulate(**built.simulate_kwargs(), progress=progress,
+                                 max_frequency=scenario.analysis.fmax)
+    if cache is not None and key is not None:
+        from railvib.sweep.cache import passby_inputs
+
+        cache.put_passby(key, passby, passby_inputs(scenario))
+    return passby
 
 
 @contextlib.contextmanager
@@ -329,13 +380,15 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
     the (long) computation so that a bad path fails at once.  ``workers``:
     processes for the ground evaluation (default: one per core; 1 = serial).
     ``cache``: a :class:`railvib.hybrid.GroundCache` shared between runs (the
-    regular and joint cases of one ground reuse the same transfer functions).
+    regular and joint cases of one ground reuse the same transfer functions); a
+    :class:`railvib.sweep.StudyCache` (what ``railvib run --cache DIR`` opens) keeps
+    the time-domain pass-by too, so that a run repeated with other receivers,
+    criteria or outputs simulates nothing.
     ``force``: replace an existing non-empty ``out_dir`` even if railvib did not
     write it (without, such a folder is refused; a railvib output folder is
     always replaced, atomically).
     """
     from railvib import scenario as sc
-    from railvib import timedomain
 
     if not isinstance(scenario, sc.Scenario):
         raise ValueError(f"scenario = {scenario!r}: must be a railvib.scenario.Scenario")
@@ -350,9 +403,8 @@ def run_scenario(scenario, out_dir=None, *, progress: bool = True,
         a = scenario.analysis
         _stage(progress, f"scenario '{scenario.name}': {built.train.length:.1f} m train at "
                          f"{built.speed:g} m/s, {len(built.receiver_xy)} receivers")
-        _stage(progress, "time-domain pass-by ...")
         t1 = time.perf_counter()
-        passby = timedomain.simulate(**built.simulate_kwargs(), progress=progress, max_frequency=a.fmax)
+        passby = _passby(scenario, built, watched, progress)
         stages["time_domain"] = time.perf_counter() - t1
         _stage(progress, f"pass-by done in {stages['time_domain']:.1f} s; ground transfer functions "
                          f"and coupling ...")

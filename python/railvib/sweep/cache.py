@@ -32,6 +32,7 @@ import contextlib
 import hashlib
 import json
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from railvib.cache import GroundCache, _warn_cache_once, atomic_file
@@ -157,9 +158,22 @@ class StudyCache(GroundCache):
             rec = self._read_record(record, key)
             if not data.is_file():
                 raise ValueError("its data file is missing")
-            if data.stat().st_size != rec.get("size") or _file_sha256(data) != rec.get("sha256"):
-                raise ValueError("the size or SHA-256 of its data file does not match its record")
-            passby = timedomain.PassBy.load(data)
+            if data.stat().st_size != rec.get("size"):
+                raise ValueError("the size of its data file does not match its record")
+            # The SHA-256 on a second thread while the file loads (hashlib releases the GIL):
+            # each takes about half a second for the 136 MB of a 7 s pass-by.
+            with ThreadPoolExecutor(1) as pool:
+                digest = pool.submit(_file_sha256, data)
+                failure: Exception | None = None
+                try:
+                    passby = timedomain.PassBy.load(data)
+                except Exception as exc:
+                    failure = exc
+                # a file unlike its record is said so, whether it loaded or not
+                if digest.result() != rec.get("sha256"):
+                    raise ValueError("the SHA-256 of its data file does not match its record")
+                if failure is not None:
+                    raise failure
         except Exception as exc:  # a truncated, edited or foreign entry: recomputed by the caller
             self.corrupted.append(str(data))
             _warn_cache_once(data, f"pass-by cache entry {data}: {' '.join(str(exc).split())[:160]}; "
