@@ -804,9 +804,33 @@ def running_rms(t: ArrayLike, x: ArrayLike, tau: float) -> np.ndarray:
     x, dt = _signal_for(t, x, "x")
     tau = v.positive("tau", tau)
     a = math.exp(-dt / tau)
-    from scipy import signal  # on use: its import takes 1.5-2 s
-    ms = signal.lfilter([1.0 - a], [1.0, -a], x * x, axis=-1)
-    return np.sqrt(np.maximum(ms, 0.0))
+    return np.sqrt(np.maximum(_exponential_average(x * x, a), 0.0))
+
+
+def _exponential_average(y: np.ndarray, a: float) -> np.ndarray:
+    """``m_n = a m_{n-1} + (1 - a) y_n`` along the last axis from ``m_{-1} = 0``, for y >= 0.
+
+    In blocks of B samples (``a^-B <= e``): inside a block
+    ``m_{j} = a^{j+1} m_{-1} + (1 - a) a^j cumsum(a^-i y_i)_j`` (sums of positive
+    terms, so to ~B eps relative), and the blocks' last values carried from one to the
+    next; the same as the recursion filtered sample by sample (``scipy.signal.lfilter``,
+    whose import takes 1.5-2 s) to about 1e-13 relative.
+    """
+    n = y.shape[-1]
+    block = int(max(1, min(n, 1.0 / -math.log(a) if a < 1.0 else n)))
+    n_blocks = -(-n // block)
+    padded = np.zeros(y.shape[:-1] + (n_blocks * block,))
+    padded[..., :n] = y
+    blocks = padded.reshape(y.shape[:-1] + (n_blocks, block))
+    j = np.arange(block)
+    within = (1.0 - a) * a ** j * np.cumsum(blocks * a ** -j, axis=-1)  # from rest in each block
+    carried = a ** (j + 1)  # what the value before the block contributes, per unit
+    out = np.empty_like(blocks)
+    before = np.zeros(y.shape[:-1])
+    for b in range(n_blocks):
+        out[..., b, :] = within[..., b, :] + carried * before[..., None]
+        before = out[..., b, -1]
+    return out.reshape(padded.shape)[..., :n]
 
 
 def kb_f(t: ArrayLike, velocity: ArrayLike, tau: float = _KB_TAU, method: str = "iir",
