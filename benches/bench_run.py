@@ -16,6 +16,7 @@ Run: python3 benches/bench_run.py [out.json] [--preset soft_regular] [--repeats 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -24,8 +25,6 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import emit  # noqa: E402
 
 #: Progress lines that end a stage: (name, start of the line).  The time at which each
 #: line arrives, from the start of the subprocess, gives the stages' wall times.
@@ -89,10 +88,14 @@ def main() -> None:
             cache = Path(tmp) / "cache"
             runs["computed"].append(run_once(args.preset, Path(tmp) / "computed", cache))
             runs["cached"].append(run_once(args.preset, Path(tmp) / "cached", cache))
-    emit({"benchmark": f"railvib run --preset {args.preset}, end to end (subprocess)",
+    result = {"benchmark": f"railvib run --preset {args.preset}, end to end (subprocess)",
           "cpus": os.cpu_count(), "load_average_before": [round(x, 2) for x in load_before],
           "load_average_after": [round(x, 2) for x in os.getloadavg()],
-          "summary": {kind: spread(r) for kind, r in runs.items()}, "runs": runs})
+          "summary": {kind: spread(r) for kind, r in runs.items()}, "runs": runs}
+    text = json.dumps(result, indent=1)
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
 
 
 if __name__ == "__main__":

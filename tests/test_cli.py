@@ -108,11 +108,17 @@ NOT_FOR_A_RUN = ("scipy.signal", "scipy.stats", "dask", "distributed", "xarray",
 
 def test_run_command_does_not_import_what_it_does_not_use():
     # In a fresh interpreter: what `railvib run --preset NAME` imports before it simulates
-    # (the parser with every subcommand, the run, the scenario built, the time domain).
-    code = ("import sys, railvib.cli, railvib.run, railvib.timedomain\n"
+    # (the parser with every subcommand, the run, the scenario built, the time domain) and
+    # what its report computes.
+    code = ("import sys, railvib.cli, railvib.run, railvib.timedomain, railvib.criteria\n"
             "from railvib import scenario\n"
             "railvib.cli.build_parser()\n"
             "scenario.build(scenario.builtin_scenario('soft_regular'))\n"
+            # what the report's figures compute: running r.m.s., sleeper force bands
+            "import numpy as np\n"
+            "t = np.arange(4000) * 1e-3\n"
+            "railvib.criteria.running_rms(t, np.sin(t), 0.125)\n"
+            "railvib.timedomain.third_octave_levels(np.sin(40 * t)[None, :], 1e3, 4.0, 100.0)\n"
             f"print(' '.join(m for m in {NOT_FOR_A_RUN!r} if m in sys.modules))\n")
     env = dict(os.environ, PYTHONPATH=str(Path(railvib.__file__).parents[1]))
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,

@@ -269,3 +269,16 @@ def test_bad_input_raises_value_error_naming_the_parameter(call, name):
     with pytest.raises(ValueError) as info:
         call()
     assert str(info.value).startswith((f"{name} =", f"{name}:")), str(info.value)
+
+
+@pytest.mark.parametrize("shape", [(4, 6884), (3, 1001), (1000,), (2, 5, 64)])
+def test_one_segment_psd_equals_scipy_welch(shape):
+    # railvib computes the whole-record Hann periodogram itself (a run's figures need no
+    # scipy.signal); independent reference: scipy's Welch with its defaults
+    from scipy import signal
+
+    x = 7.0 * np.random.default_rng(3).standard_normal(shape) + 3.0
+    f_ref, p_ref = signal.welch(x, fs=1e4, window="hann", nperseg=shape[-1], scaling="density", axis=-1)
+    f, p = spectra.psd(x, 1e4, nperseg=shape[-1])
+    np.testing.assert_array_equal(f, f_ref)
+    assert p.shape == p_ref.shape and np.max(np.abs(p - p_ref)) < 1e-13 * np.max(p_ref)

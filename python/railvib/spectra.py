@@ -227,8 +227,22 @@ def psd(x: ArrayLike, fs: float, nperseg: int | None = None, window: str = "hann
     """
     x = v.array("x", x, ndim=None)
     fs = v.positive("fs", fs)
+    if window == "hann" and nperseg is not None and nperseg == x.shape[-1]:
+        return _one_segment_hann_psd(x, fs)
     from scipy import signal  # on use: its import takes 1.5-2 s
     return signal.welch(x, fs=fs, window=window, nperseg=nperseg, scaling="density", axis=-1)
+
+
+def _one_segment_hann_psd(x: np.ndarray, fs: float):
+    """``scipy.signal.welch`` of one segment (the whole record) with the periodic Hann
+    window, mean removed, density scaling (its defaults), in numpy: a run's figures
+    need no more of scipy.signal, whose import takes 1.5-2 s."""
+    n = x.shape[-1]
+    window = 0.5 - 0.5 * np.cos(2.0 * np.pi * np.arange(n) / n)
+    spectrum = np.fft.rfft((x - x.mean(axis=-1, keepdims=True)) * window, axis=-1)
+    p = (spectrum.real ** 2 + spectrum.imag ** 2) / (fs * np.sum(window ** 2))
+    p[..., 1:n // 2 + (n % 2)] *= 2.0  # one-sided: all but DC and (n even) Nyquist
+    return np.fft.rfftfreq(n, 1.0 / fs), p
 
 
 def csd(x: ArrayLike, y: ArrayLike, fs: float, nperseg: int | None = None, window: str = "hann"):
