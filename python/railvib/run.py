@@ -235,9 +235,10 @@ class _CacheLookups:
         """``ScenarioRun.ground_cache``: whether every ground lookup was found, and where."""
         directory = self._cache.directory
         paths = [str(self._cache.path(k)) for k, _ in self.lookups] if directory is not None else []
-        said: dict[str, Any] = {"used": True, "hit": bool(self.lookups) and all(found for _, found in self.lookups),
-                "lookups": len(self.lookups), "found": sum(found for _, found in self.lookups),
-                "directory": None if directory is None else str(directory), "entries": paths}
+        said: dict[str, Any] = {
+            "used": True, "hit": bool(self.lookups) and all(found for _, found in self.lookups),
+            "lookups": len(self.lookups), "found": sum(found for _, found in self.lookups),
+            "directory": None if directory is None else str(directory), "entries": paths}
         if self.passby is not None:
             said["passby"] = self.passby
         return said
