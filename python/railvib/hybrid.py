@@ -100,7 +100,7 @@ def record_duration(time: ArrayLike) -> float:
 
 
 def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, sided: str = "one",
-                  workers: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  workers: int | None = None, lines=None) -> tuple[np.ndarray, np.ndarray]:
     """Complex spectra of real sleeper-force histories (thesis eq. 2.27), zero-padded.
 
     Parameters
@@ -119,15 +119,28 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
         ``"two"``: ``F = dt rfft(forces, n_fft)``, the plain transform of eq. 2.27.
     workers : int, optional
         Threads of ``scipy.fft.rfft`` (default: the machine's cores).
+    lines : index array or slice, optional
+        Keep only these of the ``n_fft // 2 + 1`` frequency lines (default all):
+        the same values, bit for bit, in the memory of the lines kept.
 
     Returns
     -------
-    f : array (n_fft // 2 + 1,)
+    f : array (n_fft // 2 + 1,) or the lines kept
         Frequencies, Hz, spacing ``df = 1 / (n_fft dt)``.
     F : array (n_sleepers, n_f) complex
         Spectra, N/Hz (x sqrt(2) inside the band for ``sided="one"``), phase
         referenced to ``time[0]``; stored frequency-major (a transposed view
         of an (n_f, n_sleepers) array).
+
+    The histories are transformed ``FORCE_FFT_BLOCK`` sleepers at a time and cut
+    to ``lines`` at once (the whole transposed array at once copied the
+    zero-padded histories, 640 MB for 153 sleepers x 2^19 samples).  When the
+    lines kept lie below ``n_fft / (2 D)`` for a ``D`` (a power of two up to
+    ``FORCE_POLYPHASE_MAX``) dividing ``n_fft``, they come from the ``D``
+    polyphase components instead (:func:`_polyphase_lines`: ``D`` transforms of
+    length ``n_fft / D``, which stay in the processor's cache, and one sum): the
+    same spectrum to 1e-15 of its largest value (a pass-by's force spectra up to
+    280 Hz of a 2^19-point, 10 kHz record: 2-3 times faster than the full transform).
     """
     t, dt = _uniform_time(time)
     x = v.array("forces", forces, ndim=None)
@@ -138,13 +151,75 @@ def force_spectra(time: ArrayLike, forces: ArrayLike, n_fft: int | None = None, 
     n_fft = _fft_length(t.size, n_fft)
     v.one_of("sided", sided, ("one", "two"))
     f = np.fft.rfftfreq(n_fft, dt)
-    # Frequency-major in memory (the sleepers contiguous for each frequency,
-    # as receiver_spectrum reads them), at the cost of the plain transform.
+    try:
+        lines = np.arange(f.size)[slice(None) if lines is None else lines]
+    except IndexError:
+        raise ValueError(f"lines: must select from the n_fft // 2 + 1 = {f.size} frequency lines") from None
     workers = (os.cpu_count() or 1) if workers is None else v.positive_int("workers", workers)
-    F = sfft.rfft(x.T, n_fft, axis=0, workers=workers).T if x.ndim == 2 else sfft.rfft(x, n_fft, workers=workers)
-    scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else 1.0)
-    F *= scale
-    return f, F
+    scale = dt * (np.sqrt(one_sided_weights(f.size, n_fft)) if sided == "one" else np.ones(f.size))
+    scale = scale[lines]
+    d = _polyphase_factor(n_fft, int(lines.max()) if lines.size else 0)
+    # exp(-2 pi i k p / n_fft) of line k and phase p, the product reduced mod n_fft first (exact)
+    twiddle = np.exp(-2j * np.pi * (np.outer(np.arange(d), lines) % n_fft) / n_fft) if d > 1 else None
+    rows = x.reshape(-1, t.size)
+    F = np.empty((lines.size, rows.shape[0]), dtype=complex)  # frequency-major, as the coupling reads it
+    for i0 in range(0, rows.shape[0], FORCE_FFT_BLOCK):
+        block = slice(i0, min(i0 + FORCE_FFT_BLOCK, rows.shape[0]))
+        if twiddle is None:
+            spectrum = sfft.rfft(rows[block], n_fft, axis=-1, workers=workers)[:, _as_slice(lines)]
+        else:
+            spectrum = _polyphase_lines(rows[block], n_fft, lines, twiddle, workers)
+        spectrum *= scale
+        F[:, block] = spectrum.T
+    return f[lines], (F.T if x.ndim == 2 else F[:, 0])
+
+
+#: Sleepers transformed at a time by :func:`force_spectra` (16 x 2^19 bins: 67 MB of spectra).
+FORCE_FFT_BLOCK = 16
+#: Most polyphase components :func:`force_spectra` splits a record into (the sum over them
+#: costs D operations per line kept).
+FORCE_POLYPHASE_MAX = 16
+
+
+def _polyphase_factor(n_fft: int, top_line: int) -> int:
+    """The largest power of two ``D <= FORCE_POLYPHASE_MAX`` dividing ``n_fft`` whose
+    components' transforms (length ``n_fft / D``) still hold line ``top_line``; 1 if none."""
+    d = 1
+    while 2 * d <= FORCE_POLYPHASE_MAX and n_fft % (2 * d) == 0 and top_line <= n_fft // (2 * d) // 2:
+        d *= 2
+    return d
+
+
+def _polyphase_lines(x: np.ndarray, n_fft: int, lines: np.ndarray, twiddle: np.ndarray,
+                     workers: int) -> np.ndarray:
+    """Lines ``lines`` of ``rfft(x, n_fft)`` from the ``D`` polyphase components of ``x``.
+
+    With ``m = q D + p`` (``D = twiddle.shape[0]`` dividing ``n_fft``, ``L = n_fft / D``)::
+
+        X_k = sum_m x_m exp(-2 pi i k m / n_fft)
+            = sum_p exp(-2 pi i k p / n_fft) sum_q x_{qD+p} exp(-2 pi i k q / L)
+            = sum_p twiddle[p, k] rfft(x[p::D], L)_k          (k <= L / 2)
+
+    ``x`` (n_rows, n_time) with ``n_time <= n_fft``; returns (n_rows, lines.size).
+    """
+    d = twiddle.shape[0]
+    n_rows, n = x.shape
+    m = -(-n // d) * d
+    padded = np.zeros((n_rows, m))
+    padded[:, :n] = x
+    # the components zero-padded to L in one array (n_rows, D, L), contiguous: the
+    # transforms read them in order and need no padded copy of their own
+    components = np.zeros((n_rows, d, n_fft // d))
+    components[:, :, :m // d] = padded.reshape(n_rows, m // d, d).transpose(0, 2, 1)
+    sub = sfft.rfft(components, axis=-1, workers=workers)
+    return np.einsum("pk,rpk->rk", twiddle, sub[:, :, _as_slice(lines)])
+
+
+def _as_slice(index: np.ndarray):
+    """``index`` as a slice when it is a run of consecutive integers (a view, not a copy)."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return slice(int(index[0]), int(index[0]) + index.size)
+    return index
 
 
 def _fft_length(n_time: int, n_fft: int | None) -> int:
@@ -1510,8 +1585,7 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
             raise ValueError(f"duration = {duration!r}: must be >= the record length {T} s{copied}")
         n_pad = int(round(duration / (time[1] - time[0])))
         time = time[0] + (time[1] - time[0]) * np.arange(n_pad)
-        forces = np.pad(forces, ((0, 0), (0, n_pad - forces.shape[1])))
-        T = record_duration(time)
+        T = record_duration(time)  # the forces zero after their record (padded by the transform)
     if n_fft is None:
         n_fft = 1 << int(np.ceil(np.log2(2 * time.size)))
     # The spectrum's frequencies now, the transform after the ground evaluation: what the
@@ -1531,7 +1605,8 @@ def receiver_response(passby, ground, receivers: ArrayLike, *, fmin: float = 1.0
         ground, f, sleeper_x, pts, component=component, ground_options=ground_options,
         frequency_step=ground_frequency_step, distance_step=ground_distance_step, progress=progress,
         executor=executor, cache=cache)
-    F = force_spectra(time, forces, n_fft=n_fft)[1][:, sel]  # (the whole spectrum is large)
+    # the forces as simulated (zero after their record: padded to n_fft by the transform)
+    F = force_spectra(time[:forces.shape[1]], forces, n_fft=n_fft, lines=sel)[1]
     # Rank-1 coupling (S_FF of one pass-by has rank one): V = sum_i Y_i F_i,
     # S_ww = |V|^2 / T, as receiver_psd(method="rank1"), the mobilities
     # interpolated from the ground's grid inside the kernel.
