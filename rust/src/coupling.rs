@@ -22,10 +22,17 @@
 //! (receiver, sleeper, interval) and one complex product per fine frequency,
 //! instead of an exponential per fine frequency.  Nothing of size
 //! receivers x sleepers x fine frequencies is ever stored.
+//!
+//! The logarithm, arctangent and exponentials of an interval are evaluated
+//! for all the sleepers at once by the branch-free functions of
+//! [`crate::elementary`], so that they vectorise (they cost more than the
+//! products when an interval holds a few fine frequencies, as in a map); on
+//! a CPU with AVX2 the loops run in a build for it, with the same results.
 
 use num_complex::Complex64;
 use rayon::prelude::*;
 
+use crate::elementary;
 use crate::error::{RailvibError, Result};
 
 /// Receivers summed by one task (the forces of an interval stay in cache
@@ -56,32 +63,82 @@ pub fn interpolated_rank1(
     fraction: &[f64],
     forces: &[Complex64],
 ) -> Result<Vec<Complex64>> {
-    let Shape { n_grid, n_receivers, n_sleepers } = shape;
+    let Shape { n_receivers, .. } = shape;
     let n_f = interval.len();
     check_inputs(alpha, shape, interval, fraction, forces)?;
-    let runs = interval_runs(interval);
     let mut out = vec![Complex64::new(0.0, 0.0); n_receivers * n_f];
     if n_f == 0 || n_receivers == 0 {
         return Ok(out);
     }
     let (f_re, f_im): (Vec<f64>, Vec<f64>) = forces.iter().map(|c| (c.re, c.im)).unzip();
+    let sums = Sums { alpha, shape, runs: interval_runs(interval), fraction, f_re: &f_re, f_im: &f_im };
+    let wide = has_avx2();
     crate::parallel::install(|| {
         out.par_chunks_mut(RECEIVER_BLOCK * n_f).enumerate().for_each(|(block, rows)| {
-            let r0 = block * RECEIVER_BLOCK;
-            let mut work = Work::new(n_sleepers);
-            for &(i, k0, k1) in &runs {
-                for (dr, row) in rows.chunks_mut(n_f).enumerate() {
-                    let r = r0 + dr;
-                    let a0 = &alpha[(i * n_receivers + r) * n_sleepers..][..n_sleepers];
-                    let a1 = (i + 1 < n_grid)
-                        .then(|| &alpha[((i + 1) * n_receivers + r) * n_sleepers..][..n_sleepers]);
-                    work.interval(a0, a1, &fraction[k0..k1], &f_re[k0 * n_sleepers..k1 * n_sleepers],
-                                  &f_im[k0 * n_sleepers..k1 * n_sleepers], &mut row[k0..k1]);
+            if wide {
+                // SAFETY: the CPU has AVX2 (`has_avx2`, checked at run time).
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    sums.block_avx2(block, rows)
                 }
+            } else {
+                sums.block(block, rows)
             }
         });
     })?;
     Ok(out)
+}
+
+/// Whether the receiver blocks can run the AVX2 build of the loops.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// The inputs of the sum, shared by the receiver blocks.
+struct Sums<'a> {
+    alpha: &'a [Complex64],
+    shape: Shape,
+    runs: Vec<(usize, usize, usize)>,
+    fraction: &'a [f64],
+    f_re: &'a [f64],
+    f_im: &'a [f64],
+}
+
+impl Sums<'_> {
+    /// The rows of receivers `block * RECEIVER_BLOCK ..` (n_f values each).
+    #[inline(always)]
+    fn block(&self, block: usize, rows: &mut [Complex64]) {
+        let Shape { n_grid, n_receivers, n_sleepers } = self.shape;
+        let n_f = self.fraction.len();
+        let r0 = block * RECEIVER_BLOCK;
+        let mut work = Work::new(n_sleepers);
+        for &(i, k0, k1) in &self.runs {
+            for (dr, row) in rows.chunks_mut(n_f).enumerate() {
+                let r = r0 + dr;
+                let a0 = &self.alpha[(i * n_receivers + r) * n_sleepers..][..n_sleepers];
+                let a1 = (i + 1 < n_grid)
+                    .then(|| &self.alpha[((i + 1) * n_receivers + r) * n_sleepers..][..n_sleepers]);
+                work.interval(a0, a1, &self.fraction[k0..k1], &self.f_re[k0 * n_sleepers..k1 * n_sleepers],
+                              &self.f_im[k0 * n_sleepers..k1 * n_sleepers], &mut row[k0..k1]);
+            }
+        }
+    }
+
+    /// [`Sums::block`] compiled for AVX2: four lanes instead of SSE2's two.
+    /// No FMA is enabled, so no product and sum are fused and the results
+    /// are bit-identical to the baseline build's.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn block_avx2(&self, block: usize, rows: &mut [Complex64]) {
+        self.block(block, rows)
+    }
 }
 
 fn check_inputs(alpha: &[Complex64], shape: Shape, interval: &[usize], fraction: &[f64],
@@ -120,41 +177,38 @@ fn interval_runs(interval: &[usize]) -> Vec<(usize, usize, usize)> {
     runs
 }
 
-/// Per-task buffers: the interpolated receptances of one receiver at the
-/// current fine frequency (split into real and imaginary parts for the
-/// vectorised sum), their step factors and the log-ratios d.
+/// Per-task buffers, one value per sleeper, split into real and imaginary
+/// parts so that the loops over the sleepers vectorise: the interpolated
+/// receptances of one receiver at the current fine frequency (e), their step
+/// factors (rho) and the log-ratios d.
 struct Work {
     e_re: Vec<f64>,
     e_im: Vec<f64>,
     rho_re: Vec<f64>,
     rho_im: Vec<f64>,
-    d: Vec<Complex64>,
+    d_re: Vec<f64>,
+    d_im: Vec<f64>,
 }
 
 impl Work {
     fn new(n: usize) -> Self {
         Work { e_re: vec![0.0; n], e_im: vec![0.0; n], rho_re: vec![0.0; n], rho_im: vec![0.0; n],
-               d: vec![Complex64::new(0.0, 0.0); n] }
+               d_re: vec![0.0; n], d_im: vec![0.0; n] }
     }
 
     /// The sums of one receiver over the fine frequencies of one interval.
+    #[inline(always)]
     fn interval(&mut self, a0: &[Complex64], a1: Option<&[Complex64]>, t: &[f64], f_re: &[f64], f_im: &[f64],
                 out: &mut [Complex64]) {
         let n = a0.len();
         let interpolate = t.iter().any(|&x| x != 0.0);
         if let (true, Some(a1)) = (interpolate, a1) {
-            for s in 0..n {
-                self.d[s] = log_ratio(a1[s], a0[s]);
-            }
+            self.log_ratios(a0, a1);
         }
         let step = if t.len() > 1 { t[1] - t[0] } else { 0.0 };
         let uniform = interpolate && step != 0.0;
         if uniform {
-            for s in 0..n {
-                let rho = exp_near_zero(self.d[s] * step);
-                self.rho_re[s] = rho.re;
-                self.rho_im[s] = rho.im;
-            }
+            exponentials(&self.d_re, &self.d_im, step, &mut self.rho_re, &mut self.rho_im);
         }
         let mut fresh = true;
         for (m, (&tk, o)) in t.iter().zip(out.iter_mut()).enumerate() {
@@ -173,17 +227,51 @@ impl Work {
         }
     }
 
+    /// d = Ln(a1 / a0) per sleeper, principal branch (module doc): the
+    /// vectorised logarithm and arctangent, and the library's where an
+    /// argument lies outside their domain (a zero or non-finite receptance).
+    #[inline(always)]
+    fn log_ratios(&mut self, a0: &[Complex64], a1: &[Complex64]) {
+        let mut outside = 0usize;
+        for (((x0, x1), dr), di) in a0.iter().zip(a1).zip(self.d_re.iter_mut()).zip(self.d_im.iter_mut()) {
+            // ln|q| = ln(|a1|^2 / |a0|^2) / 2, arg q = arg(a1 conj(a0)): no complex division
+            let q = x1.norm_sqr() / x0.norm_sqr();
+            let (p_re, p_im) = (x1.re * x0.re + x1.im * x0.im, x1.im * x0.re - x1.re * x0.im);
+            *dr = 0.5 * elementary::ln(q);
+            *di = elementary::atan2(p_im, p_re);
+            outside += usize::from(!(elementary::ln_domain(q) && elementary::atan2_domain(p_im, p_re)));
+        }
+        if outside > 0 {
+            for (s, (x0, x1)) in a0.iter().zip(a1).enumerate() {
+                let q = x1.norm_sqr() / x0.norm_sqr();
+                let p = x1 * x0.conj();
+                if !(elementary::ln_domain(q) && elementary::atan2_domain(p.im, p.re)) {
+                    let d = log_ratio(*x1, *x0);
+                    (self.d_re[s], self.d_im[s]) = (d.re, d.im);
+                }
+            }
+        }
+    }
+
     /// e = a0 exp(t d) (a0 itself at t = 0).
+    #[inline(always)]
     fn set(&mut self, a0: &[Complex64], t: f64) {
-        for (s, a) in a0.iter().enumerate() {
-            let e = if t == 0.0 { *a } else { *a * exp_near_zero(self.d[s] * t) };
-            self.e_re[s] = e.re;
-            self.e_im[s] = e.im;
+        if t == 0.0 {
+            for ((a, er), ei) in a0.iter().zip(self.e_re.iter_mut()).zip(self.e_im.iter_mut()) {
+                (*er, *ei) = (a.re, a.im);
+            }
+            return;
+        }
+        exponentials(&self.d_re, &self.d_im, t, &mut self.e_re, &mut self.e_im);
+        for ((a, er), ei) in a0.iter().zip(self.e_re.iter_mut()).zip(self.e_im.iter_mut()) {
+            let (xr, xi) = (*er, *ei);
+            (*er, *ei) = (a.re * xr - a.im * xi, a.re * xi + a.im * xr);
         }
     }
 
     /// sum_s e_s F_s (four partial sums, so that the loop vectorises), and
     /// then (``advance``) e *= rho for the next fine frequency, in one pass.
+    #[inline(always)]
     fn dot_and_advance(&mut self, f_re: &[f64], f_im: &[f64], advance: bool) -> Complex64 {
         const L: usize = 4;
         let (mut acc_re, mut acc_im) = ([0.0f64; L], [0.0f64; L]);
@@ -218,32 +306,32 @@ impl Work {
     }
 }
 
-/// Ln(a1 / a0), principal branch: one logarithm and one arctangent, no
-/// complex division (ln|q| = ln(|a1|^2 / |a0|^2) / 2, arg q = arg(a1 conj(a0))).
+/// out = exp(t d) per sleeper: the vectorised exponential, and the library's
+/// where |t d| > 4 or is not finite.
+#[inline(always)]
+fn exponentials(d_re: &[f64], d_im: &[f64], t: f64, out_re: &mut [f64], out_im: &mut [f64]) {
+    let mut outside = 0usize;
+    for (((dr, di), or), oi) in d_re.iter().zip(d_im).zip(out_re.iter_mut()).zip(out_im.iter_mut()) {
+        let (zr, zi) = (dr * t, di * t);
+        (*or, *oi) = elementary::exp(zr, zi);
+        outside += usize::from(!elementary::exp_domain(zr, zi));
+    }
+    if outside > 0 {
+        for (s, (dr, di)) in d_re.iter().zip(d_im).enumerate() {
+            let (zr, zi) = (dr * t, di * t);
+            if !elementary::exp_domain(zr, zi) {
+                let e = Complex64::new(zr, zi).exp();
+                (out_re[s], out_im[s]) = (e.re, e.im);
+            }
+        }
+    }
+}
+
+/// Ln(a1 / a0), principal branch, by the library functions: one logarithm
+/// and one arctangent, no complex division.
 fn log_ratio(a1: Complex64, a0: Complex64) -> Complex64 {
     let p = a1 * a0.conj();
     Complex64::new(0.5 * (a1.norm_sqr() / a0.norm_sqr()).ln(), p.im.atan2(p.re))
-}
-
-/// 1 / k!, k = 0..=12.
-const INV_FACTORIAL: [f64; 13] = [
-    1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0, 1.0 / 40320.0,
-    1.0 / 362880.0, 1.0 / 3628800.0, 1.0 / 39916800.0, 1.0 / 479001600.0,
-];
-
-/// exp(z): the Taylor polynomial (Horner) for small |z| (the step factors
-/// of the fine grid are close to 1): degree 9 up to |z| = 1/8, 12 up to 1/4
-/// (truncation below 3e-16 relative), else the library exponential.
-fn exp_near_zero(z: Complex64) -> Complex64 {
-    let r2 = z.norm_sqr();
-    let degree = if r2 <= 0.015625 { 9 } else if r2 <= 0.0625 { 12 } else { return z.exp() };
-    let (mut re, mut im) = (INV_FACTORIAL[degree], 0.0);
-    for k in (0..degree).rev() {
-        let t = re * z.re - im * z.im + INV_FACTORIAL[k];
-        im = re * z.im + im * z.re;
-        re = t;
-    }
-    Complex64::new(re, im)
 }
 
 /// Values at the pair distances of fields tabulated on distance nodes, by
@@ -312,14 +400,70 @@ mod tests {
         }
     }
 
+    /// Receptances that exercise every branch of the fast functions: phase
+    /// steps near +-pi, a magnitude jump of e^12 between grid points (the
+    /// library exponential beyond |t d| = 4), a non-uniform fine grid.
+    fn awkward_case() -> (Vec<Complex64>, Shape, Vec<usize>, Vec<f64>, Vec<Complex64>) {
+        let (n_g, n_r, n_s) = (5, 9, 7);
+        let alpha: Vec<Complex64> = (0..n_g * n_r * n_s)
+            .map(|j| {
+                let g = j / (n_r * n_s);
+                let phase = 3.1 * (j as f64 * 0.37).sin() * g as f64;
+                let magnitude = if j % 11 == 0 && g == 2 { 12f64.exp() } else { 1.0 + 0.5 * (j as f64).cos() };
+                Complex64::from_polar(magnitude, phase)
+            })
+            .collect();
+        let mut fine: Vec<f64> = (0..30).map(|k| 0.13 * k as f64).collect();
+        fine.extend([3.91, 3.95, 3.999]);
+        let interval: Vec<usize> = fine.iter().map(|&f| (f.floor() as usize).min(n_g - 2)).collect();
+        let fraction: Vec<f64> = fine.iter().zip(&interval).map(|(&f, &i)| f - i as f64).collect();
+        let forces: Vec<Complex64> = (0..fine.len() * n_s).map(|j| c((j as f64 * 0.3).cos(), (j as f64 * 0.7).sin())).collect();
+        (alpha, Shape { n_grid: n_g, n_receivers: n_r, n_sleepers: n_s }, interval, fraction, forces)
+    }
+
+    /// The vectorised kernel against the log-polar interpolation of every
+    /// term by the library functions, on the awkward receptances.
     #[test]
-    fn series_exponential_near_zero() {
-        for &(re, im) in &[(0.0, 0.0), (0.05, -0.1), (0.1, -0.2), (-0.17, 0.17), (0.0, 0.25), (0.3, 0.4), (-2.0, 3.0)] {
-            let z = c(re, im);
-            assert!((exp_near_zero(z) - z.exp()).norm() <= 1e-15 * z.exp().norm(), "{z}");
+    fn fast_elementary_functions_keep_the_interpolation() {
+        let (alpha, shape, interval, fraction, forces) = awkward_case();
+        let Shape { n_receivers: n_r, n_sleepers: n_s, .. } = shape;
+        let v = interpolated_rank1(&alpha, shape, &interval, &fraction, &forces).unwrap();
+        let n_f = interval.len();
+        for r in 0..n_r {
+            for k in 0..n_f {
+                let (i, t) = (interval[k], fraction[k]);
+                let want: Complex64 = (0..n_s)
+                    .map(|s| {
+                        let a0 = alpha[(i * n_r + r) * n_s + s];
+                        let a1 = alpha[((i + 1) * n_r + r) * n_s + s];
+                        a0 * (log_ratio(a1, a0) * t).exp() * forces[k * n_s + s]
+                    })
+                    .sum();
+                let scale: f64 = (0..n_s).map(|s| (alpha[(i * n_r + r) * n_s + s] * forces[k * n_s + s]).norm()).sum::<f64>();
+                assert!((v[r * n_f + k] - want).norm() < 1e-13 * scale.max(want.norm()), "r {r} k {k}");
+            }
         }
         let (a1, a0) = (c(-0.3, -2.0), c(0.5, 0.1));
         assert!((log_ratio(a1, a0) - (a1 / a0).ln()).norm() < 1e-15);
+    }
+
+    /// The AVX2 build of the loops gives the baseline build's bits.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_build_is_bit_identical_to_the_baseline() {
+        if !has_avx2() {
+            return;
+        }
+        let (alpha, shape, interval, fraction, forces) = awkward_case();
+        let (f_re, f_im): (Vec<f64>, Vec<f64>) = forces.iter().map(|c| (c.re, c.im)).unzip();
+        let sums = Sums { alpha: &alpha, shape, runs: interval_runs(&interval), fraction: &fraction, f_re: &f_re, f_im: &f_im };
+        let n_f = interval.len();
+        let mut base = vec![Complex64::new(0.0, 0.0); RECEIVER_BLOCK * n_f];
+        let mut wide = base.clone();
+        sums.block(0, &mut base);
+        // SAFETY: has_avx2() holds.
+        unsafe { sums.block_avx2(0, &mut wide) };
+        assert!(base.iter().zip(&wide).all(|(a, b)| a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits()));
     }
 
     #[test]

@@ -20,6 +20,7 @@ pub mod vehicle;
 #[cfg(feature = "bem")] pub mod febe;
 pub mod fe25d;
 pub mod coupling;
+pub mod elementary;
 
 #[cfg(feature = "python")]
 pub mod py;
