@@ -480,6 +480,11 @@ impl Model {
     pub fn symmetric(&self) -> bool {
         self.mirror.is_some()
     }
+    /// The node map of the mirror symmetry y -> -y of the whole problem
+    /// (None without it).
+    pub fn mirror_map(&self) -> Option<&[usize]> {
+        self.mirror.as_deref()
+    }
     /// The element integrals per (omega, k_x) pair: (distinct ones computed,
     /// (collocation node, element) pairs of the rows assembled).
     pub fn element_integral_counts(&self) -> (usize, usize) {

@@ -113,6 +113,8 @@ pub struct FeModel {
     argsort: faer::sparse::Argsort<usize>,
     lu_symbolic: faer::sparse::linalg::solvers::SymbolicLu<usize>,
     has_beams: bool,
+    /// node coordinates (y, z), m (the FE-BE coupling looks for the mirror symmetry y -> -y)
+    nodes: Vec<[f64; 2]>,
 }
 
 fn check_node(node: usize, n: usize, label: &str) -> Result<()> {
@@ -284,13 +286,17 @@ impl FeModel {
         let lu_symbolic = faer::sparse::linalg::solvers::SymbolicLu::try_new(symbolic.as_ref())
             .map_err(|e| RailvibError::System(format!("symbolic LU: {e:?}")))?;
         let has_beams = entries.iter().any(|e| e.k4 != C64::default());
-        Ok(FeModel { n_nodes: nn, dof, n_eq, pattern, entries, symbolic, argsort, lu_symbolic, has_beams })
+        Ok(FeModel { n_nodes: nn, dof, n_eq, pattern, entries, symbolic, argsort, lu_symbolic, has_beams, nodes: section.nodes.clone() })
     }
 
     pub fn n_dof(&self) -> usize {
         self.n_eq
     }
 
+    /// The node coordinates (y, z), m.
+    pub fn node_coordinates(&self) -> &[[f64; 2]] {
+        &self.nodes
+    }
     /// Number of nodes of the section.
     pub fn n_nodes(&self) -> usize {
         self.n_nodes

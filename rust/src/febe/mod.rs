@@ -42,14 +42,17 @@
 use crate::bem::solver::blocks::{shape_functions, DomainBlocks};
 use crate::bem::solver::{lu_solve, solve_grid_pairs, Model as BeModel, Problem, Timing};
 use crate::error::{RailvibError, Result};
+use mirror::{Mirror, SignedMap, SIGN};
 use crate::fe25d::model::FeModel;
 use faer::linalg::solvers::SolveCore;
 use faer::sparse::linalg::solvers::{Lu, SymbolicLu};
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, Mat};
 use num_complex::Complex64 as C64;
+use std::collections::HashMap;
 use std::time::Instant;
 
+mod mirror;
 #[cfg(test)]
 mod tests;
 
@@ -130,6 +133,10 @@ pub struct Coupled<'a> {
     /// that the dense system's columns and rows are of one order (the
     /// stiffness is ~mu where the influence coefficients G are ~1 / mu)
     traction_scale: f64,
+    /// the mirror symmetry y -> -y when the whole model has it (see [`mirror`])
+    mirror: Option<Mirror>,
+    /// solve by the mirror symmetry when there is one (else the full system)
+    use_mirror: bool,
 }
 
 impl<'a> Coupled<'a> {
@@ -327,7 +334,110 @@ impl<'a> Coupled<'a> {
             be_loads,
             outputs: outputs.to_vec(),
             traction_scale,
-        })
+            mirror: None,
+            use_mirror: true,
+        }
+        .with_mirror())
+    }
+
+    /// Look for the mirror symmetry y -> -y of the whole model (see
+    /// [`mirror`]): the BE model's, the FE nodes', the interface pairs', the
+    /// FE matrices' and the assembled system's at one (omega, k) pair.
+    fn with_mirror(mut self) -> Coupled<'a> {
+        let cs = self.be.problem.domains.iter().map(|d| d.material.cs).fold(f64::INFINITY, f64::min);
+        // two generic pairs (propagating shear waves, k-odd terms non-zero)
+        let checks = [(2.0 * std::f64::consts::PI * 13.7, 0.37 * 2.0 * std::f64::consts::PI * 13.7 / cs), (2.0 * std::f64::consts::PI * 41.3, 1.3 * 2.0 * std::f64::consts::PI * 41.3 / cs)];
+        let Some((rows, cols, load_parities)) = self.mirror_maps(&checks) else { return self };
+        let Some(mir) = Mirror::new(rows.clone(), &cols, &load_parities) else { return self };
+        let symmetric = self.system(checks[0].0, checks[0].1, None).is_ok_and(|(a, _)| mirror::dense_is_symmetric(&a, &rows, &cols));
+        if symmetric {
+            self.mirror = Some(mir);
+        }
+        self
+    }
+
+    /// The signed mirror maps of the dense system's rows and unknowns and
+    /// the parities each load excites, None where the model is not symmetric.
+    fn mirror_maps(&self, checks: &[(f64, f64)]) -> Option<(SignedMap, SignedMap, Vec<[bool; 2]>)> {
+        let mb = self.be.mirror_map()?;
+        let coords = self.fe.node_coordinates();
+        let extent = coords.iter().flat_map(|p| [p[0].abs(), p[1].abs()]).fold(0.0, f64::max).max(1e-3);
+        let mf = mirror::point_mirror(coords, 1e-8 * extent)?;
+        mirror::fe_equation_mirror(self.fe, &mf, checks)?;
+        let pos: HashMap<usize, usize> = self.interface.iter().enumerate().map(|(p, &(_, nb))| (nb, p)).collect();
+        let mut pair_image = Vec::with_capacity(self.interface.len());
+        for &(nf, nb) in &self.interface {
+            let q = *pos.get(&mb[nb])?;
+            if self.interface[q].0 != mf[nf] {
+                return None;
+            }
+            pair_image.push(q);
+        }
+        let mut cols: SignedMap = vec![(usize::MAX, 1.0); self.n];
+        let mut rows: SignedMap = vec![(usize::MAX, 1.0); self.n];
+        let dn = self.be.domain_node_lists();
+        for (node, &image) in mb.iter().enumerate() {
+            for (c, &s) in SIGN.iter().enumerate() {
+                match (self.u_col[node][c], self.u_col[image][c]) {
+                    (Some(i), Some(j)) => cols[i] = (j, s),
+                    (None, None) => {}
+                    _ => return None,
+                }
+            }
+        }
+        for (d, nodes) in dn.iter().enumerate() {
+            for (kk, &node) in nodes.iter().enumerate() {
+                let km = nodes.binary_search(&mb[node]).ok()?;
+                for (c, &s) in SIGN.iter().enumerate() {
+                    rows[self.be_row0[d] + 3 * kk + c] = (self.be_row0[d] + 3 * km + c, s);
+                    match (self.traction[d][kk][c], self.traction[d][km][c]) {
+                        (Traction::Unknown(i, si), Traction::Unknown(j, sj)) if si == sj => cols[i] = (j, s),
+                        (Traction::Bc(ca, cb), Traction::Bc(cam, cbm)) if (ca, cb) == (cam, cbm) => {}
+                        _ => return None,
+                    }
+                }
+            }
+        }
+        for (p, &q) in pair_image.iter().enumerate() {
+            for (c, &s) in SIGN.iter().enumerate() {
+                rows[self.fe_row0 + 3 * p + c] = (self.fe_row0 + 3 * q + c, s);
+            }
+        }
+        let involution = |m: &SignedMap| m.iter().enumerate().all(|(i, &(j, s))| j < m.len() && m[j] == (i, s));
+        if !involution(&rows) || !involution(&cols) {
+            return None;
+        }
+        let load_parities = (self.loads.iter())
+            .map(|&ld| {
+                let (on_axis, c) = match ld {
+                    Load::Fe { node, component } => (mf[node] == node, component),
+                    Load::Be { node, component } => (mb[node] == node, component),
+                };
+                if on_axis { [SIGN[c] > 0.0, SIGN[c] < 0.0] } else { [true, true] }
+            })
+            .collect();
+        Some((rows, cols, load_parities))
+    }
+
+    /// Whether the model has the mirror symmetry y -> -y (then
+    /// [`Self::solve_pair`] solves the half-size systems of its parities).
+    pub fn mirror_symmetric(&self) -> bool {
+        self.mirror.is_some()
+    }
+
+    /// Solve by the mirror symmetry when the model has it (`on`, the
+    /// default) or always the full system (`on = false`: comparisons).
+    pub fn set_mirror_symmetry(&mut self, on: bool) {
+        self.use_mirror = on;
+    }
+
+    /// The sizes of the dense systems each pair solves: the parities'
+    /// reduced systems with the symmetry, else the full one.
+    pub fn solved_sizes(&self) -> Vec<usize> {
+        match (&self.mirror, self.use_mirror) {
+            (Some(m), true) => m.sizes(),
+            _ => vec![self.n],
+        }
     }
 
     /// Size of the dense system.
@@ -362,6 +472,16 @@ impl<'a> Coupled<'a> {
         Ok(self.fill(&blocks, &s_c, &f_c))
     }
 
+    /// The reduced system of parity `p` (+1 symmetric, -1 antisymmetric) of
+    /// one pair (see [`mirror`]) and the load cases it carries; an error
+    /// without the mirror symmetry or if no load excites that parity.
+    pub fn system_parity(&self, omega: f64, kx: f64, k_edge: Option<C64>, p: f64) -> Result<(Mat<C64>, Mat<C64>, Vec<usize>)> {
+        let mir = self.mirror.as_ref().ok_or_else(|| RailvibError::invalid("parity", p, "the model has no mirror symmetry about y = 0: only the full system (parity 0)"))?;
+        let (a, b) = self.system(omega, kx, k_edge)?;
+        let (a_p, b_p, cases) = mir.reduced(&a, &b, p).ok_or_else(|| RailvibError::invalid("parity", p, "no load excites this parity (a z or x load on y = 0 is symmetric, +1; a y load there antisymmetric, -1)"))?;
+        Ok((a_p, b_p, cases.to_vec()))
+    }
+
     /// Solve one (omega, k): displacements [output][component][load].
     pub fn solve_pair(&self, omega: f64, kx: f64, k_edge: Option<C64>, timing: &mut Timing) -> Result<Vec<C64>> {
         let t0 = Instant::now();
@@ -372,12 +492,29 @@ impl<'a> Coupled<'a> {
         let t2 = Instant::now();
         let (a, mut rhs) = self.fill(&blocks, &s_c, &f_c);
         let t3 = Instant::now();
-        lu_solve(a, rhs.as_mut()).map_err(|e| match e {
+        let singular = |e| match e {
             RailvibError::Singular(m) => RailvibError::Singular(format!("FE-BE system at f = {} Hz, k = {kx} rad/m: {m}", omega / (2.0 * std::f64::consts::PI))),
             e => e,
-        })?;
+        };
+        // the solve time is that of the LUs; the mirror reduction and
+        // expansion are assembly
+        let mut lu_seconds = 0.0;
+        let x = match (&self.mirror, self.use_mirror) {
+            (Some(mir), true) => mir
+                .solve(&a, &rhs, |a_p, b_p| {
+                    let t = Instant::now();
+                    let r = lu_solve(a_p, b_p.as_mut());
+                    lu_seconds += t.elapsed().as_secs_f64();
+                    r
+                })
+                .map_err(singular)?,
+            _ => {
+                lu_solve(a, rhs.as_mut()).map_err(singular)?;
+                lu_seconds = t3.elapsed().as_secs_f64();
+                rhs
+            }
+        };
         let t4 = Instant::now();
-        let x = rhs;
         let n_i = self.cond.n_i;
         // interior receivers: u(p) = G_p t - H_p u
         let mut interior = Vec::new();
@@ -450,12 +587,12 @@ impl<'a> Coupled<'a> {
         if out.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
             return Err(RailvibError::Singular(format!("non-finite FE-BE solution at omega = {omega}, k_x = {kx}")));
         }
-        timing.assembly += (t3 - t0).as_secs_f64();
+        timing.assembly += (t4 - t0).as_secs_f64() - lu_seconds;
         timing.integrals += (t1 - t0).as_secs_f64();
         timing.fe_condensation += (t2 - t1).as_secs_f64();
-        timing.solve += (t4 - t3).as_secs_f64();
+        timing.solve += lu_seconds;
         timing.pairs += 1;
-        timing.system_size = self.n;
+        timing.system_size = self.solved_sizes().into_iter().max().unwrap_or(self.n);
         Ok(out)
     }
 

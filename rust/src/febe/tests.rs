@@ -180,3 +180,102 @@ fn febe_coupled_solve_is_reciprocal() {
     }
     assert!(worst < 0.01, "reciprocity error {:.3} %", 100.0 * worst);
 }
+
+/// The largest difference of two flat solutions relative to the largest value of `reference`.
+fn rel_max_diff(u: &[C64], reference: &[C64]) -> f64 {
+    let scale = reference.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    u.iter().zip(reference).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max) / scale
+}
+
+#[test]
+fn febe_mirror_symmetric_solve_equals_the_full_solve() {
+    // A lined cavity (FE lining 1.8-2.0 m, BE soil outside), symmetric about
+    // y = 0.  Loads: z and y at the lowest point of the inner wall (on the
+    // axis: symmetric and antisymmetric only) and x, z at a point of the
+    // inner wall at 60 degrees (off the axis: both parities).  The halves
+    // solved by parity must give the full solve's displacements to rounding.
+    let (a, b, n) = (1.8, 2.0, 24);
+    let lining = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
+    let mut ring = fe_ring(a, b, n);
+    ring.section.materials = vec![lining];
+    let fe = FeModel::new(&ring.section).unwrap();
+    let (bottom, side) = (ring.inner[0], ring.inner[2 * n / 3]);
+    let loads = [Load::Fe { node: bottom, component: 2 }, Load::Fe { node: bottom, component: 1 }, Load::Fe { node: side, component: 0 }, Load::Fe { node: side, component: 2 }];
+    let outs: Vec<Output> = [0, n / 3, n / 2, n, 3 * n / 2].iter().map(|&i| Output::Fe { node: ring.inner[i] }).chain([Output::Fe { node: ring.outer[n / 4] }, Output::Be { element: n / 2 + 1, xi: 0.3 }]).collect();
+    let mut model = Coupled::new(&fe, ring.be.clone(), &ring.interface, &loads, &outs).unwrap();
+    assert!(model.mirror_symmetric());
+    let sizes = model.solved_sizes();
+    let full = model.system_size();
+    println!("full system {full}, parities {sizes:?}");
+    assert_eq!(sizes.len(), 2);
+    assert!(sizes.iter().all(|&m| 2 * m <= full + 12), "the reduced systems {sizes:?} must be about half of {full}");
+    for &(f, kx) in &[(10.0, 0.4), (60.0, 1.1), (60.0, -2.5)] {
+        let omega = 2.0 * PI * f;
+        model.set_mirror_symmetry(true);
+        let u_sym = model.solve_pair(omega, kx, None, &mut Timing::default()).unwrap();
+        model.set_mirror_symmetry(false);
+        let u_full = model.solve_pair(omega, kx, None, &mut Timing::default()).unwrap();
+        let err = rel_max_diff(&u_sym, &u_full);
+        println!("f {f} Hz, k {kx}: max difference {err:.2e} of the largest displacement");
+        assert!(err < 1e-9, "mirror-reduced vs full solve: {err:.2e}");
+        // the parities: the z load on the axis gives u_y = 0 at the axis
+        // nodes, the y load gives u_x = u_z = 0 there (a check that each
+        // load went to its parity; the full solve gives them to rounding)
+        let nl = loads.len();
+        let big = (0..3).map(|c| at(&u_full, nl, 0, c, 0).norm()).fold(0.0, f64::max);
+        assert!(at(&u_sym, nl, 0, 1, 0).norm() < 1e-12 * big && at(&u_sym, nl, 0, 2, 1).norm() < 1e-12 * big);
+        assert!(at(&u_sym, nl, 0, 2, 0).norm() > 1e-3 * big && at(&u_sym, nl, 0, 1, 1).norm() > 1e-3 * big);
+    }
+    // only the symmetric parity when every load is a z load on the axis
+    let z_only = Coupled::new(&fe, ring.be.clone(), &ring.interface, &loads[..1], &outs).unwrap();
+    assert_eq!(z_only.solved_sizes().len(), 1);
+}
+
+#[test]
+fn febe_mirror_symmetry_is_detected_not_assumed() {
+    // The same lined cavity made asymmetric in three ways, each must fall
+    // back to the full solve: an FE node moved off its mirror position, the
+    // lining's material changed on one side only, a spring at one side.
+    let (a, b, n) = (1.8, 2.0, 24);
+    let lining = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
+    let base = {
+        let mut ring = fe_ring(a, b, n);
+        ring.section.materials = vec![lining];
+        ring
+    };
+    let loads = [Load::Fe { node: base.inner[0], component: 2 }];
+    let symmetric = FeModel::new(&base.section).unwrap();
+    assert!(Coupled::new(&symmetric, base.be.clone(), &base.interface, &loads, &[]).unwrap().mirror_symmetric());
+    // a mid-thickness node at 90 degrees moved by 1 mm
+    let mut moved = base.section.clone();
+    let mid = (0..moved.nodes.len()).find(|&i| !base.inner.contains(&i) && !base.outer.contains(&i) && moved.nodes[i][0] < -1.0).unwrap();
+    moved.nodes[mid][1] += 1e-3;
+    // the lining 10 % stiffer in the first element (at y < 0)
+    let mut stiffer = base.section.clone();
+    stiffer.materials.push(SolidMaterial { young: 3.3e10, ..lining });
+    stiffer.elements[0].material = 1;
+    // a grounded spring at one node off the axis
+    let mut sprung = base.section.clone();
+    sprung.springs.push(crate::fe25d::model::Spring { node_a: base.inner[n / 2], node_b: None, stiffness: [0.0, 0.0, 1e8], loss_factor: 0.0 });
+    for (what, section) in [("moved node", &moved), ("one-sided material", &stiffer), ("one-sided spring", &sprung)] {
+        let fe = FeModel::new(section).unwrap();
+        let mut model = Coupled::new(&fe, base.be.clone(), &base.interface, &loads, &[Output::Fe { node: base.inner[0] }]).unwrap();
+        assert!(!model.mirror_symmetric(), "{what}: not symmetric");
+        assert_eq!(model.solved_sizes(), vec![model.system_size()], "{what}: the full system");
+        // and it solves (the full system) as with the symmetry switched off
+        let u = model.solve_pair(2.0 * PI * 30.0, 0.5, None, &mut Timing::default()).unwrap();
+        model.set_mirror_symmetry(false);
+        let u_off = model.solve_pair(2.0 * PI * 30.0, 0.5, None, &mut Timing::default()).unwrap();
+        assert_eq!(u, u_off, "{what}");
+    }
+    // a BE mesh that is not symmetric (one BE node of the circle moved
+    // along it) with the FE interface node moved with it
+    let mut be = base.be.clone();
+    let mut sec = base.section.clone();
+    let i = 5; // an interface node off the axis (mid node of element 2)
+    let (fe_node, _) = base.interface[i];
+    be.nodes[i][1] += 1e-3;
+    sec.nodes[fe_node][1] += 1e-3;
+    let fe = FeModel::new(&sec).unwrap();
+    assert!(!Coupled::new(&fe, be, &base.interface, &loads, &[]).unwrap().mirror_symmetric(), "asymmetric BE mesh");
+}
