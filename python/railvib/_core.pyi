@@ -91,6 +91,7 @@ def febe25d_solve(
     frequencies: npt.NDArray[np.float64],
     wavenumbers: list[list[float]],
     edge_wavenumbers: npt.NDArray[np.complex128] | None = None,
+    mirror_symmetry: bool = True,
 ) -> tuple[list[npt.NDArray[np.complex128]], dict]: ...
 
 @final
@@ -129,4 +130,5 @@ def febe25d_system_matrix(
     wavenumber: float,
     edge_wavenumber: tuple[float, float] | None = None,
     repeats: int = 3,
+    parity: int = 0,
 ) -> tuple[npt.NDArray[np.complex128], npt.NDArray[np.complex128], float, float]: ...

@@ -906,7 +906,11 @@ class Model(GroundModel):
 
     # -------------------------------------------------------------- the solve
 
-    def _solve(self, freq, ks_list, outputs, loads):
+    def _solve(self, freq, ks_list, outputs, loads, mirror_symmetry: bool = True):
+        """The core solve.  ``mirror_symmetry``: when the whole model (FE section, BE mesh,
+        materials, springs, boundary conditions) is symmetric about y = 0, which the core
+        checks, solve the two half-size systems of the parts even and odd in y (only the
+        part the loads excite) instead of the full one; False: always the full system."""
         from railvib import _core as core
         from railvib.ground.bem25d import core_mesh
         bc = self.boundary_conditions
@@ -932,7 +936,7 @@ class Model(GroundModel):
         raw, info = core.febe25d_solve(
             self.section.core, core_mesh(self.mesh, self.materials, bc), list(self.interface), loads, outputs,
             np.ascontiguousarray(freq, dtype=float), [list(map(float, k)) for k in ks_list],
-            self._edge_wavenumbers(freq))
+            self._edge_wavenumbers(freq), mirror_symmetry)
         out = [r.reshape(len(k), len(outputs), 3, len(loads)) for r, k in zip(raw, ks_list)]
         if interpolated:
             out = [np.einsum("po,kocl->kpcl", weights, r) for r in out]

@@ -13,10 +13,13 @@ use crate::febe::{Coupled, Load, Output};
 /// Solve the FE section `fe` coupled to the BE mesh `mesh` (the dict of
 /// `bem25d_solve`) over (frequency, wavenumber) pairs.  `interface`: (FE node, BE node) pairs; `loads`:
 /// ("fe" | "be", node, component); `outputs`: ("fe", node, 0, 0), ("be",
-/// element, xi, 0) or ("interior", sub-domain, y, z).  Returns (per frequency a complex array flattened as
+/// element, xi, 0) or ("interior", sub-domain, y, z).  `mirror_symmetry`: solve
+/// the half-size systems of the symmetric and antisymmetric parts when the
+/// whole model is symmetric about y = 0 (checked; False: always the full
+/// system).  Returns (per frequency a complex array flattened as
 /// [k][output][component x,y,z][load], info dict).
 #[pyfunction]
-#[pyo3(signature = (fe, mesh, interface, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None))]
+#[pyo3(signature = (fe, mesh, interface, loads, outputs, frequencies, wavenumbers, edge_wavenumbers=None, mirror_symmetry=true))]
 #[allow(clippy::too_many_arguments)]
 fn febe25d_solve<'py>(
     py: Python<'py>,
@@ -28,6 +31,7 @@ fn febe25d_solve<'py>(
     frequencies: PyReadonlyArray1<'py, f64>,
     wavenumbers: Vec<Vec<f64>>,
     edge_wavenumbers: Option<PyReadonlyArray1<'py, Complex64>>,
+    mirror_symmetry: bool,
 ) -> PyResult<(Vec<Bound<'py, PyArray1<Complex64>>>, Bound<'py, PyDict>)> {
     super::guarded("febe25d_solve", || {
         let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, Vec::new(), Vec::new())?;
@@ -59,10 +63,11 @@ fn febe25d_solve<'py>(
         let omegas: Vec<f64> = frequencies.as_slice()?.iter().map(|f| 2.0 * std::f64::consts::PI * f).collect();
         let k_edge = edge_wavenumbers_per_frequency(edge_wavenumbers.as_ref(), omegas.len())?;
         let fe_model = &fe.model;
-        let (res, timing, condensed) = py.detach(move || -> Result<_, crate::error::RailvibError> {
-            let model = Coupled::new(fe_model, problem, &interface, &loads, &outputs)?;
+        let (res, timing, condensed, symmetric, full_size, sizes) = py.detach(move || -> Result<_, crate::error::RailvibError> {
+            let mut model = Coupled::new(fe_model, problem, &interface, &loads, &outputs)?;
+            model.set_mirror_symmetry(mirror_symmetry);
             let (r, t) = model.solve_grid(&omegas, &wavenumbers, &k_edge)?;
-            Ok((r, t, model.condensed_dofs()))
+            Ok((r, t, model.condensed_dofs(), model.mirror_symmetric(), model.system_size(), model.solved_sizes()))
         })?;
         let info = py_dict!(py,
             "assembly_seconds" => timing.assembly,
@@ -72,6 +77,9 @@ fn febe25d_solve<'py>(
             "pairs" => timing.pairs,
             "system_size" => timing.system_size,
             "condensed_fe_dofs" => condensed,
+            "mirror_symmetric" => symmetric,
+            "full_system_size" => full_size,
+            "solved_system_sizes" => sizes,
         );
         let arrays = res.into_iter().map(|v| PyArray1::from_vec(py, v)).collect();
         Ok((arrays, info))

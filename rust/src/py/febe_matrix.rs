@@ -21,12 +21,16 @@ use crate::febe::{Coupled, Load};
 /// pivoting and solve of it as the solver runs it (sequential), best of
 /// `repeats`: `(A, B, wall seconds, CPU seconds of the thread)` (the CPU
 /// time leaves out the time the thread waited on a shared machine).
+/// `parity`: 0 the full system; +1 or -1 the symmetric or antisymmetric
+/// half-size system the solver solves when the model is symmetric about
+/// y = 0 (its right-hand side: the loads' part of that parity).
 #[pyfunction]
-#[pyo3(signature = (fe, mesh, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3))]
+#[pyo3(signature = (fe, mesh, interface, loads, frequency, wavenumber, edge_wavenumber=None, repeats=3, parity=0))]
 #[allow(clippy::too_many_arguments)]
 #[rustfmt::skip]
 fn febe25d_system_matrix<'py>(py: Python<'py>, fe: PyRef<'py, PyFe25dModel>, mesh: Bound<'py, PyDict>, interface: Vec<(i64, i64)>,
                               loads: Vec<(i64, i64)>, frequency: f64, wavenumber: f64, edge_wavenumber: Option<(f64, f64)>, repeats: i64,
+                              parity: i64,
 ) -> PyResult<(Bound<'py, PyArray2<Complex64>>, Bound<'py, PyArray2<Complex64>>, f64, f64)> {
     super::guarded("febe25d_system_matrix", || {
         if !(frequency.is_finite() && frequency > 0.0) {
@@ -38,6 +42,9 @@ fn febe25d_system_matrix<'py>(py: Python<'py>, fe: PyRef<'py, PyFe25dModel>, mes
         if !(1..=100).contains(&repeats) {
             return Err(PyValueError::new_err(format!("repeats = {repeats}: must be an integer in [1, 100]")));
         }
+        if ![-1, 0, 1].contains(&parity) {
+            return Err(PyValueError::new_err(format!("parity = {parity}: must be 0 (full system), 1 (symmetric) or -1 (antisymmetric)")));
+        }
         let problem = problem_from_args(extract::from_dict(&mesh, "mesh.")?, Vec::new(), Vec::new())?;
         let interface = interface_pairs(&interface, fe.model.n_nodes(), problem.nodes.len())?;
         let loads = node_components("loads", &loads, fe.model.n_nodes())?;
@@ -46,7 +53,14 @@ fn febe25d_system_matrix<'py>(py: Python<'py>, fe: PyRef<'py, PyFe25dModel>, mes
         let fe_model = &fe.model;
         let (a, b, wall, cpu) = py.detach(move || -> Result<_, crate::error::RailvibError> {
             let model = Coupled::new(fe_model, problem, &interface, &loads, &[])?;
-            let (a, b) = model.system(omega, wavenumber, edge_wavenumber.map(|(re, im)| Complex64::new(re, im)))?;
+            let k_edge = edge_wavenumber.map(|(re, im)| Complex64::new(re, im));
+            let (a, b) = match parity {
+                0 => model.system(omega, wavenumber, k_edge)?,
+                p => {
+                    let (a, b, _) = model.system_parity(omega, wavenumber, k_edge, p as f64)?;
+                    (a, b)
+                }
+            };
             let (mut wall, mut cpu) = (f64::INFINITY, f64::INFINITY);
             for _ in 0..repeats {
                 let (a1, mut x) = (a.clone(), b.clone());
