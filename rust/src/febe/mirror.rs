@@ -157,14 +157,17 @@ pub(super) fn dense_is_symmetric(a: &Mat<C64>, rows: &[(usize, f64)], cols: &[(u
 }
 
 /// The kept indices of parity p of a signed involution: one of each pair
-/// (the smaller index) and the fixed points with `p s = +1`; with the image
-/// and its factor `p s` for the pairs.
-fn kept(map: &[(usize, f64)], p: f64) -> Vec<(usize, Option<(usize, f64)>)> {
+/// (the one `prefer`red, else the smaller index) and the fixed points with
+/// `p s = +1`; with the image and its factor `p s` for the pairs.
+fn kept(map: &[(usize, f64)], p: f64, prefer: &[bool]) -> Vec<(usize, Option<(usize, f64)>)> {
     (map.iter().enumerate())
-        .filter_map(|(i, &(m, s))| match m.cmp(&i) {
-            std::cmp::Ordering::Greater => Some((i, Some((m, p * s)))),
-            std::cmp::Ordering::Equal if p * s > 0.0 => Some((i, None)),
-            _ => None,
+        .filter_map(|(i, &(m, s))| {
+            let first = if prefer[i] != prefer[m] { prefer[i] } else { i < m };
+            if m == i {
+                (p * s > 0.0).then_some((i, None))
+            } else {
+                first.then_some((i, Some((m, p * s))))
+            }
         })
         .collect()
 }
@@ -174,15 +177,17 @@ impl Mirror {
     /// each load case excites (`load_parities[l] = [p = +1, p = -1]`); None
     /// if a parity's rows and unknowns do not pair up (then the full system
     /// is solved).
-    pub(super) fn new(rows: SignedMap, cols: &[(usize, f64)], load_parities: &[[bool; 2]]) -> Option<Mirror> {
+    /// `prefer_rows`: of a pair of mirror-image rows the one to keep where
+    /// one of them is preferred (the rows assembled when only half are).
+    pub(super) fn new(rows: SignedMap, cols: &[(usize, f64)], load_parities: &[[bool; 2]], prefer_rows: &[bool]) -> Option<Mirror> {
         let mut parities = Vec::new();
         for (ip, p) in [1.0, -1.0].into_iter().enumerate() {
             let cases: Vec<usize> = (0..load_parities.len()).filter(|&l| load_parities[l][ip]).collect();
             if cases.is_empty() {
                 continue;
             }
-            let kept_rows: Vec<usize> = kept(&rows, p).into_iter().map(|(r, _)| r).collect();
-            let unknowns = kept(cols, p);
+            let kept_rows: Vec<usize> = kept(&rows, p, prefer_rows).into_iter().map(|(r, _)| r).collect();
+            let unknowns = kept(cols, p, &vec![false; cols.len()]);
             if kept_rows.len() != unknowns.len() {
                 return None;
             }

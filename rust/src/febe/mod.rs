@@ -348,7 +348,19 @@ impl<'a> Coupled<'a> {
         // two generic pairs (propagating shear waves, k-odd terms non-zero)
         let checks = [(2.0 * std::f64::consts::PI * 13.7, 0.37 * 2.0 * std::f64::consts::PI * 13.7 / cs), (2.0 * std::f64::consts::PI * 41.3, 1.3 * 2.0 * std::f64::consts::PI * 41.3 / cs)];
         let Some((rows, cols, load_parities)) = self.mirror_maps(&checks) else { return self };
-        let Some(mir) = Mirror::new(rows.clone(), &cols, &load_parities) else { return self };
+        // the BE rows of the nodes at y >= 0 are kept: only those are
+        // integrated when there are no BE loads (whose right-hand sides need
+        // the rows of both sides)
+        let mut prefer = vec![true; self.n];
+        let half_rows = self.be.mirror_half_rows();
+        for (d, nodes) in self.be.domain_node_lists().iter().enumerate() {
+            for (kk, &node) in nodes.iter().enumerate() {
+                for c in 0..3 {
+                    prefer[self.be_row0[d] + 3 * kk + c] = half_rows[node];
+                }
+            }
+        }
+        let Some(mir) = Mirror::new(rows.clone(), &cols, &load_parities, &prefer) else { return self };
         let symmetric = self.system(checks[0].0, checks[0].1, None).is_ok_and(|(a, _)| mirror::dense_is_symmetric(&a, &rows, &cols));
         if symmetric {
             self.mirror = Some(mir);
@@ -485,7 +497,9 @@ impl<'a> Coupled<'a> {
     /// Solve one (omega, k): displacements [output][component][load].
     pub fn solve_pair(&self, omega: f64, kx: f64, k_edge: Option<C64>, timing: &mut Timing) -> Result<Vec<C64>> {
         let t0 = Instant::now();
-        let blocks = self.be.domain_matrices_split(omega, kx, k_edge, &self.side);
+        let mirrored = self.use_mirror && self.mirror.is_some();
+        let half = mirrored && self.be_loads.is_empty();
+        let blocks = self.be.domain_matrices_split_rows(omega, kx, k_edge, &self.side, half);
         let t1 = Instant::now();
         let nl = self.loads.len();
         let (s_c, f_c, x_r) = self.cond.condense(self.fe, omega, kx, &self.fe_loads(), nl)?;

@@ -36,6 +36,12 @@ impl Model {
         &self.domain_nodes
     }
 
+    /// Per node: whether its rows are among those of the mirror-reduced
+    /// systems (y >= 0; every node without the mirror symmetry).
+    pub fn mirror_half_rows(&self) -> &[bool] {
+        &self.row_half
+    }
+
     /// The sub-domains each node belongs to.
     pub fn node_domain_lists(&self) -> &[Vec<usize>] {
         &self.node_domains
@@ -57,7 +63,16 @@ impl Model {
     /// interface, where the surface element's traction is that of its
     /// boundary condition and the interface element's is the unknown one.
     pub fn domain_matrices_split(&self, omega: f64, kx: f64, k_edge: Option<C64>, split: &[Vec<(usize, usize)>]) -> Vec<DomainBlocks> {
-        let ints = self.integrals(omega, kx, k_edge, false);
+        self.domain_matrices_split_rows(omega, kx, k_edge, split, false)
+    }
+
+    /// As [`Model::domain_matrices_split`]; with `half` (and the mirror
+    /// symmetry y -> -y) only the rows of the nodes at y >= 0 are
+    /// integrated and filled (see [`Model::mirror_half_rows`]), the others
+    /// left zero: what a mirror-reduced system keeping those rows reads.
+    pub fn domain_matrices_split_rows(&self, omega: f64, kx: f64, k_edge: Option<C64>, split: &[Vec<(usize, usize)>], half: bool) -> Vec<DomainBlocks> {
+        let half = half && self.mirror.is_some();
+        let ints = self.integrals(omega, kx, k_edge, half);
         let mut out = Vec::with_capacity(self.problem.domains.len());
         for (d, dom) in self.problem.domains.iter().enumerate() {
             let nd = self.domain_nodes[d].len();
@@ -79,6 +94,9 @@ impl Model {
             }
             let fill = &self.fill[d];
             for ii in 0..nd {
+                if half && !self.row_half[self.domain_nodes[d][ii]] {
+                    continue;
+                }
                 let cm = self.free_term(d, self.domain_nodes[d][ii]);
                 for j in 0..3 {
                     for c in 0..3 {
