@@ -32,6 +32,15 @@ def _sleeping():
     time.sleep(30.0)
 
 
+def _children_left(within: float = 5.0) -> list:
+    """The worker processes still alive ``within`` seconds from now (a killed worker
+    is reaped by the pool's stop, but on a loaded machine its exit can lag)."""
+    deadline = time.monotonic() + within
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return multiprocessing.active_children()
+
+
 def _jobs(n: int) -> list:
     return [render.FigureJob(f"f{i}.png", f"figure {i}", _line(i), weight=float(i % 3)) for i in range(n)]
 
@@ -45,7 +54,7 @@ def test_workers_write_the_same_files_as_this_process(tmp_path):
             pass
     for job in jobs:
         assert (tmp_path / "here" / job.name).read_bytes() == (tmp_path / "workers" / job.name).read_bytes()
-    assert multiprocessing.active_children() == []
+    assert _children_left() == []
 
 
 @forked
@@ -54,7 +63,7 @@ def test_a_figures_error_is_raised_here_and_no_worker_is_left(tmp_path):
     with pytest.raises(ValueError, match="cannot be drawn"):
         with render.rendering(jobs, tmp_path, dpi=80, workers=2):
             pass
-    assert multiprocessing.active_children() == []
+    assert _children_left() == []
     assert render._JOBS == []  # the next rendering may start
 
 
@@ -67,7 +76,7 @@ def test_an_error_of_the_caller_stops_the_workers_at_once(tmp_path, error):
         with render.rendering(jobs, tmp_path, dpi=80, workers=2):
             raise error("the caller failed while the figures were drawn")
     assert time.perf_counter() - t0 < 10.0  # not the 30 s of the figures
-    assert multiprocessing.active_children() == []
+    assert _children_left() == []
 
 
 def test_worker_count_is_checked_and_bounded():

@@ -107,7 +107,7 @@ def stop_pool(pool) -> None:
             process.kill()
     for process in processes:
         with contextlib.suppress(Exception):
-            process.join(1.0)
+            process.join(5.0)
 
 
 def worker_initializer(parent_pid: int) -> None:
