@@ -81,6 +81,15 @@ def test_the_cache_said_where_the_ground_came_from(cached_runs):
     assert "came from the cache folder" in _warnings_block(page) and entry in _warnings_block(page)
     page = (cached_runs["first_out"] / "report.html").read_text()
     assert "computed in this run and stored in the cache folder" in _warnings_block(page)
+    # The command line keeps the pass-by in the same folder (the library run above was
+    # given a ground cache only), and the report says so too.
+    assert "passby" not in first and "time-domain pass-by" not in _warnings_block(page)
+    assert second["passby"]["hit"] is False and second["passby"]["entry"].startswith(cache_dir)
+    page = (cached_runs["second_out"] / "report.html").read_text()
+    assert (f"pass-by was simulated in this run and stored there (entry {second['passby']['entry']})"
+            in _warnings_block(page))
+    assert content.cache_sentence({**second, "passby": {"hit": True, "entry": "e.npz"}}).endswith(
+        "The time-domain pass-by came from the same folder (entry e.npz).")
 
 
 def test_force_replaces_a_folder_railvib_did_not_write(cached_runs):

@@ -235,7 +235,19 @@ def criteria_definitions(run, basis: str) -> dict[str, str]:
 
 
 def cache_sentence(said: dict) -> str:
-    """What :attr:`railvib.run.ScenarioRun.ground_cache` says, in one sentence."""
+    """What :attr:`railvib.run.ScenarioRun.ground_cache` says of the ground, in one
+    sentence, and of the time-domain pass-by (kept in the same folder), in a second."""
+    ground = _ground_cache_sentence(said)
+    passby = said.get("passby")
+    if not passby:
+        return ground
+    entry = f" (entry {passby['entry']})" if passby.get("entry") else ""
+    if passby.get("hit"):
+        return f"{ground} The time-domain pass-by came from the same folder{entry}."
+    return f"{ground} The time-domain pass-by was simulated in this run and stored there{entry}."
+
+
+def _ground_cache_sentence(said: dict) -> str:
     if not said.get("used"):
         return "No ground cache was used: the ground transfer functions were computed in this run."
     where = (f"the cache folder {said['directory']}" if said.get("directory")
