@@ -302,8 +302,14 @@ def ground_frequency_step(spec: GroundSpec, ground, max_distance: float) -> floa
         return spec.frequency_step
     load_y, load_z = ground.section.nodes[ground.load_node]
     depth = 0.0 if ground.full_space else float(load_z) - float(ground.surface_depth)
+    return tunnel_frequency_step(float(ground.slowest_wave_speed), max_distance, depth)
+
+
+def tunnel_frequency_step(slowest_speed: float, max_distance: float, depth: float) -> float:
+    """The FE-BE default step (Hz): ``slowest_speed`` (m/s) changes phase by
+    ``TUNNEL_PHASE_STEP`` over ``hypot(max_distance, depth)`` (m)."""
     path = math.hypot(max_distance, depth)
-    return TUNNEL_PHASE_STEP / (2 * math.pi) * float(ground.slowest_wave_speed) / max(path, 1e-9)
+    return TUNNEL_PHASE_STEP / (2 * math.pi) * slowest_speed / max(path, 1e-9)
 
 
 def build(scenario: Scenario, *, train: bool = True) -> BuiltScenario:

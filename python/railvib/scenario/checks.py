@@ -134,8 +134,9 @@ def _run_size(s: Scenario, train, track) -> RunSize:
     n_freq = max(math.floor(f_hi / df) - math.ceil(f_lo / df) + 1, 0)
     n_ground = n_freq
     cs_min = min(layer.cs for layer in _layered_ground(s.ground).layers)
+    # the farthest sleeper-receiver distance, m
+    far = max(math.hypot(max(abs(r.x - extent[0]), abs(r.x - extent[1])), r.y) for r in s.receivers)
     if s.ground.model in AXISYMMETRIC_MODELS and n_freq > GROUND_EXACT_MAX_FREQUENCIES:
-        far = max(math.hypot(max(abs(r.x - extent[0]), abs(r.x - extent[1])), r.y) for r in s.receivers)
         step = min(GROUND_MAX_FREQUENCY_STEP, 0.2 * 0.9 * cs_min / max(far, 1e-9))
         n_ground = min(n_freq, math.ceil((f_hi - f_lo) / step) + 1)
     elif s.ground.model == "febe25d":
@@ -143,11 +144,10 @@ def _run_size(s: Scenario, train, track) -> RunSize:
         if step is None:  # the FE-BE default (railvib.scenario.build.ground_frequency_step), load at the axis depth
             import inspect
 
-            from railvib.scenario.build import TUNNEL_PHASE_STEP, _tunnel_preset
+            from railvib.scenario.build import _tunnel_preset, tunnel_frequency_step
             depth = s.ground.depth if s.ground.depth is not None or s.ground.mesh is not None else float(
                 inspect.signature(_tunnel_preset(s.ground)).parameters["depth"].default)
-            far = max(math.hypot(max(abs(r.x - extent[0]), abs(r.x - extent[1])), r.y) for r in s.receivers)
-            step = TUNNEL_PHASE_STEP / (2 * math.pi) * 0.9 * cs_min / max(math.hypot(far, depth or 0.0), 1e-9)
+            step = tunnel_frequency_step(0.9 * cs_min, far, depth or 0.0)
         if step > 0:
             n_ground = min(n_freq, math.ceil((f_hi - f_lo) / step) + 1)
     return RunSize(dt=dt, speed=s.train.speed, duration=duration, track_length=length,
