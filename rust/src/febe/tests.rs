@@ -50,6 +50,18 @@ struct Ring {
     outer: Vec<usize>,
 }
 
+/// Elements around the lined cavity of the coupled tests.
+const CAVITY_N: usize = 24;
+/// Its lining (FE, 1.8-2.0 m; BE soil outside).
+const CAVITY_LINING: SolidMaterial = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
+
+/// The lined cavity of the coupled tests: [`fe_ring`] 1.8-2.0 m, `CAVITY_N` around, of `CAVITY_LINING`.
+fn lined_cavity() -> Ring {
+    let mut ring = fe_ring(1.8, 2.0, CAVITY_N);
+    ring.section.materials = vec![CAVITY_LINING];
+    ring
+}
+
 fn fe_ring(a: f64, b: f64, n: usize) -> Ring {
     let radii = [a, 0.5 * (a + b), b];
     let mut nodes = Vec::new();
@@ -153,10 +165,8 @@ fn febe_coupled_solve_is_reciprocal() {
     // equality is not a symmetry of the mesh, and the x-z pair checks the
     // sign of the k-odd coupling.  The collocation BE system is not
     // symmetric: the equality holds to the discretisation error.
-    let (a, b, n) = (1.8, 2.0, 24);
-    let lining = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
-    let mut ring = fe_ring(a, b, n);
-    ring.section.materials = vec![lining];
+    let n = CAVITY_N;
+    let ring = lined_cavity();
     let fe = FeModel::new(&ring.section).unwrap();
     let (na, nb) = (ring.inner[0], ring.outer[2 * n / 3]);
     let loads = [Load::Fe { node: na, component: 2 }, Load::Fe { node: nb, component: 0 }];
@@ -194,10 +204,8 @@ fn febe_mirror_symmetric_solve_equals_the_full_solve() {
     // axis: symmetric and antisymmetric only) and x, z at a point of the
     // inner wall at 60 degrees (off the axis: both parities).  The halves
     // solved by parity must give the full solve's displacements to rounding.
-    let (a, b, n) = (1.8, 2.0, 24);
-    let lining = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
-    let mut ring = fe_ring(a, b, n);
-    ring.section.materials = vec![lining];
+    let n = CAVITY_N;
+    let ring = lined_cavity();
     let fe = FeModel::new(&ring.section).unwrap();
     let (bottom, side) = (ring.inner[0], ring.inner[2 * n / 3]);
     let loads = [Load::Fe { node: bottom, component: 2 }, Load::Fe { node: bottom, component: 1 }, Load::Fe { node: side, component: 0 }, Load::Fe { node: side, component: 2 }];
@@ -236,13 +244,8 @@ fn febe_mirror_symmetry_is_detected_not_assumed() {
     // The same lined cavity made asymmetric in three ways, each must fall
     // back to the full solve: an FE node moved off its mirror position, the
     // lining's material changed on one side only, a spring at one side.
-    let (a, b, n) = (1.8, 2.0, 24);
-    let lining = SolidMaterial { young: 3.0e10, poisson: 0.2, density: 2400.0, loss_factor: 0.02 };
-    let base = {
-        let mut ring = fe_ring(a, b, n);
-        ring.section.materials = vec![lining];
-        ring
-    };
+    let (n, lining) = (CAVITY_N, CAVITY_LINING);
+    let base = lined_cavity();
     let loads = [Load::Fe { node: base.inner[0], component: 2 }];
     let symmetric = FeModel::new(&base.section).unwrap();
     assert!(Coupled::new(&symmetric, base.be.clone(), &base.interface, &loads, &[]).unwrap().mirror_symmetric());
